@@ -1,0 +1,1 @@
+"""deepc_avoidance/geometry."""
