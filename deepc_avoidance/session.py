@@ -1,0 +1,513 @@
+"""
+The fixed-rate guidance step shared by guidance_node, replay and the tests (no rclpy).
+
+``GuidanceSession`` owns the state between two ticks: the latest odometry (and a short history for
+body-frame obstacles), the obstacle memory (``ObstacleTracker``), the sea current, the goal and the
+guidance core. Inputs arrive either as messages (``on_*``: duck-typed rclpy or rosbags objects,
+validated by ``adapters``) or as plain values (``push_*``: the offline simulator and benchmark).
+``tick(now_s)`` runs one guidance step on the LATEST odometry sample and says why it did not when
+it cannot ('no_odom', 'stale_odom', 'no_goal', 'goal_reached', 'error').
+
+Time is whatever the caller says it is (``now_s``: the node clock, sim time or bag time); nothing
+here reads the wall clock, so a replay of the same inputs is bit-exact. The compute time per step
+is measured only with an injected ``clock`` and never influences the output.
+
+Time jumping backwards (``now_s`` or odometry stamps going back by more than ``time_jump_s``: bag
+loop, simulator restart) clears the obstacle memory, the odometry history, the goal-reached latch
+and the core's side memory, is counted, and guidance carries on with the new inputs.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, deque
+from dataclasses import dataclass, field
+import math
+from typing import Any, Callable, Deque, Dict, Iterable, List, Optional, Tuple
+
+from .adapters import (current_from_msg, CurrentSample, DEFAULT_MAX_MARKERS, goal_from_msg,
+                       GoalSample, marker_updates_from_msg, MarkerUpdate, odom_from_msg,
+                       OdomSample, Rejected)
+from .tracking import ObstacleTracker
+from .types import (BENCHMARK_METHODS, GuidanceOutput, GuidanceParams, Obstacle, SafetyZone,
+                    VehicleState, wrap_angle)
+
+STATES = ('ok', 'no_odom', 'stale_odom', 'no_goal', 'goal_reached', 'error')
+"""States of ``TickResult.state``."""
+
+OK, WARN, ERROR = 0, 1, 2
+"""Diagnostic levels (diagnostic_msgs/DiagnosticStatus OK, WARN, ERROR)."""
+
+NEW_GOAL_EPS_M = 1e-3
+"""A goal farther than this from the current one is a new goal (restarts guidance) [m]."""
+
+RECENT_REJECTION_S = 5.0
+"""Diagnostics WARN for this long after a rejected input [s]."""
+
+
+@dataclass(frozen=True)
+class SessionParams:
+    """
+    Parameters of a guidance session (the node's parameters of the same meaning).
+
+    :ivar guidance: parameters of the guidance core.
+    :ivar rate_hz: fixed guidance rate [Hz] (used by the caller's timer).
+    :ivar odom_timeout_s: odometry older than this on the caller's clock = no setpoints [s].
+    :ivar obstacle_memory_s: lifetime-0 obstacles not refreshed for this long are forgotten [s].
+    :ivar goal_tolerance_m: goal reached within this distance [m].
+    :ivar world_frame, base_frame: frame ids of the world and body frames.
+    :ivar heading_gain_per_s: heading feedback of ``cmd_vel`` [1/s].
+    :ivar max_markers: markers used per MarkerArray (the rest are counted and dropped).
+    :ivar max_future_s: stamps further ahead of ``now_s`` are rejected [s].
+    :ivar time_jump_s: time going back further than this clears the time-dependent state [s].
+    :ivar velocity_window_s: window of the obstacle velocity fit [s].
+    :ivar max_obstacle_speed_mps: faster obstacle velocity fits are rejected [m/s].
+    """
+
+    guidance: GuidanceParams = field(default_factory=GuidanceParams)
+    rate_hz: float = 10.0
+    odom_timeout_s: float = 1.0
+    obstacle_memory_s: float = 60.0
+    goal_tolerance_m: float = 5.0
+    world_frame: str = 'map'
+    base_frame: str = 'base_link'
+    heading_gain_per_s: float = 0.5
+    max_markers: int = DEFAULT_MAX_MARKERS
+    max_future_s: float = 1.0
+    time_jump_s: float = 1.0
+    velocity_window_s: float = 5.0
+    max_obstacle_speed_mps: float = 15.0
+
+    def problems(self, methods: Iterable[str] = BENCHMARK_METHODS) -> List[str]:
+        """
+        Return the violated rules (single values and cross-parameter), empty if valid.
+
+        :param methods: accepted values of ``guidance.method``.
+        """
+        g = self.guidance
+        out: List[str] = []
+        if g.method not in tuple(methods):
+            out.append(f'method {g.method!r} is not one of {", ".join(methods)}')
+        positive = {
+            'rate_hz': self.rate_hz, 'odom_timeout': self.odom_timeout_s,
+            'obstacle_memory': self.obstacle_memory_s, 'goal_tolerance': self.goal_tolerance_m,
+            'vehicle_length': g.vehicle_length_m, 'cruise_speed': g.cruise_speed_mps,
+            'max_turn_rate': g.max_turn_rate_radps,
+            'design_turn_rate': g.design_turn_rate_radps, 'ring_width': g.ring_width_m,
+            'd_line_max': g.d_line_max_m, 'velocity_window': self.velocity_window_s,
+            'max_obstacle_speed': self.max_obstacle_speed_mps,
+            'time_jump': self.time_jump_s,
+        }
+        non_negative = {
+            'safety_factor': g.safety_factor, 'heading_gain': self.heading_gain_per_s,
+            'side_hysteresis': g.side_hysteresis_m, 'max_future': self.max_future_s,
+            'apf_influence': g.apf_influence_m,
+        }
+        for name, value in positive.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                out.append(f'{name} must be a finite number > 0 (got {value!r})')
+        for name, value in non_negative.items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+                out.append(f'{name} must be a finite number >= 0 (got {value!r})')
+        if g.polygon_vertices < 8 or g.polygon_vertices % 4:
+            out.append(f'polygon_vertices must be a multiple of 4 and >= 8 '
+                       f'(got {g.polygon_vertices})')
+        if self.max_markers < 1:
+            out.append(f'max_markers must be >= 1 (got {self.max_markers})')
+        if not self.world_frame.strip('/') or not self.base_frame.strip('/'):
+            out.append('world_frame and base_frame must not be empty')
+        elif self.world_frame.strip('/') == self.base_frame.strip('/'):
+            out.append(f'world_frame and base_frame must differ (both {self.world_frame!r})')
+        if not out and g.method == 'geometric' and g.ring_width_m >= g.safety_margin_m:
+            # The geometric ring lies inside the zone, R - ring_width .. R; R >= n * L for the
+            # smallest obstacle, so the ring must be narrower than the safety margin.
+            out.append(f'ring_width ({g.ring_width_m:g} m) must be smaller than '
+                       f'safety_factor * vehicle_length ({g.safety_margin_m:g} m) '
+                       f'for method geometric')
+        if not out and self.odom_timeout_s < 0.5 / self.rate_hz:
+            out.append(f'odom_timeout ({self.odom_timeout_s:g} s) must be at least half a '
+                       f'guidance period ({0.5 / self.rate_hz:g} s)')
+        return out
+
+
+@dataclass(frozen=True)
+class TickResult:
+    """
+    Result of one guidance tick.
+
+    :ivar output: the guidance step, or None when no setpoint is due (see ``state``).
+    :ivar state: one of ``STATES``.
+    :ivar odom_stamp_s: stamp of the odometry sample the step was computed for [s] (None without
+        odometry).
+    """
+
+    output: Optional[GuidanceOutput]
+    state: str
+    odom_stamp_s: Optional[float]
+
+
+def cmd_vel_turn_rate(course_rad: float, yaw_rad: float, turn_rate_radps: float,
+                      heading_gain_per_s: float, max_turn_rate_radps: float) -> float:
+    """
+    Return ``clamp(heading_gain * wrap(course - yaw) + turn_rate, +-max_turn_rate)`` [rad/s].
+
+    The angular velocity of ``guidance/cmd_vel``: heading feedback plus the reference turning rate
+    as feed-forward. Non-finite inputs give 0.
+    """
+    value = heading_gain_per_s * wrap_angle(course_rad - yaw_rad) + turn_rate_radps
+    if not math.isfinite(value):
+        return 0.0
+    return max(-max_turn_rate_radps, min(max_turn_rate_radps, value))
+
+
+def _default_core(params: GuidanceParams) -> Any:
+    """Build the guidance core (imported here so that a core import error names itself)."""
+    from .guidance import Guidance
+    return Guidance(params)
+
+
+def _output_finite(out: GuidanceOutput) -> bool:
+    """Return True if every number of ``out`` is finite."""
+    values = (out.gradient_xy[0], out.gradient_xy[1], out.course_rad, out.turn_rate_radps,
+              out.turn_rate_raw_radps, out.distance_to_goal_m)
+    return all(math.isfinite(v) for v in values)
+
+
+class GuidanceSession:
+    """Odometry, obstacle memory, current, goal and guidance core between two fixed-rate ticks."""
+
+    def __init__(self, params: Optional[SessionParams] = None, *,
+                 clock: Optional[Callable[[], float]] = None,
+                 core_factory: Optional[Callable[[GuidanceParams], Any]] = None) -> None:
+        """
+        Create a session.
+
+        :param params: session parameters (defaults of ``SessionParams``).
+        :param clock: monotonic clock [s] used ONLY to measure the compute time per step (e.g.
+            ``time.perf_counter``); None = not measured.
+        :param core_factory: builds the guidance core from ``GuidanceParams`` (default
+            ``deepc_avoidance.guidance.Guidance``).
+
+        :raises ValueError: when ``params`` violates a rule of ``SessionParams.problems``.
+        """
+        self.params = params if params is not None else SessionParams()
+        problems = self.params.problems()
+        if problems:
+            raise ValueError('; '.join(problems))
+        self._clock = clock
+        self._core_factory = core_factory or _default_core
+        self.core = self._core_factory(self.params.guidance)
+        self.tracker = self._make_tracker(self.params)
+        self.rejected: Counter = Counter()
+        self.counters: Counter = Counter()
+        self.odom: Optional[OdomSample] = None
+        self.current: Optional[CurrentSample] = None
+        self.goal: Optional[GoalSample] = None
+        self.goal_reached = False
+        self.obstacles: Tuple[Obstacle, ...] = ()
+        self.last_output: Optional[GuidanceOutput] = None
+        self.last_state = 'no_odom'
+        self.last_error = ''
+        self._last_now_s: Optional[float] = None
+        self._last_reject_s: Optional[float] = None
+        self._last_reject_reason = ''
+        self._compute_us: Deque[float] = deque(maxlen=100)
+
+    @staticmethod
+    def _make_tracker(params: SessionParams) -> ObstacleTracker:
+        return ObstacleTracker(obstacle_memory_s=params.obstacle_memory_s,
+                               velocity_window_s=params.velocity_window_s,
+                               max_obstacle_speed_mps=params.max_obstacle_speed_mps,
+                               max_odom_gap_s=max(1.0, params.odom_timeout_s))
+
+    # -- parameters -------------------------------------------------------------------------
+
+    def set_params(self, params: SessionParams) -> None:
+        """
+        Use new parameters from the next tick on (the obstacle memory is kept).
+
+        :raises ValueError: when ``params`` violates a rule (the old parameters are kept).
+        """
+        problems = params.problems()
+        if problems:
+            raise ValueError('; '.join(problems))
+        old = self.params
+        self.params = params
+        if params.guidance != old.guidance:
+            self.core.set_params(params.guidance)
+        self.tracker.obstacle_memory_s = params.obstacle_memory_s
+        self.tracker.velocity_window_s = params.velocity_window_s
+        self.tracker.max_obstacle_speed_mps = params.max_obstacle_speed_mps
+        self.tracker.max_odom_gap_s = max(1.0, params.odom_timeout_s)
+
+    # -- bookkeeping ------------------------------------------------------------------------
+
+    def reject(self, reason: str, now_s: Optional[float] = None) -> None:
+        """Count a rejected input (message or marker) by reason."""
+        self.rejected[reason] += 1
+        self._last_reject_reason = reason
+        if now_s is not None and math.isfinite(now_s):
+            self._last_reject_s = now_s
+
+    def _clock_ok(self, now_s: float) -> bool:
+        """Check the caller's clock; handle a backward jump. False for a non-finite clock."""
+        if not math.isfinite(now_s):
+            self.reject('bad_clock')
+            return False
+        if self._last_now_s is not None and now_s < self._last_now_s - self.params.time_jump_s:
+            self.time_jump()
+        self._last_now_s = now_s
+        return True
+
+    def time_jump(self) -> None:
+        """Clear everything that depends on time (bag loop, simulator restart) and count it."""
+        self.counters['time_jump'] += 1
+        self.tracker.clear()
+        self.odom = None
+        self.obstacles = ()
+        self.goal_reached = False
+        self.last_output = None
+        self.core.reset()
+
+    def _future(self, stamp_s: float, now_s: float) -> bool:
+        """Return True (and count) if ``stamp_s`` lies too far ahead of ``now_s``."""
+        if stamp_s > now_s + self.params.max_future_s:
+            self.reject('stamp_in_future', now_s)
+            return True
+        return False
+
+    def _body_pose(self) -> Optional[Tuple[float, float, float]]:
+        if self.odom is None:
+            return None
+        return self.odom.x_m, self.odom.y_m, self.odom.yaw_rad
+
+    # -- plain values -----------------------------------------------------------------------
+
+    def push_odom(self, sample: OdomSample, now_s: float) -> bool:
+        """Take an odometry sample; return False if it was rejected (and counted)."""
+        if not self._clock_ok(now_s) or self._future(sample.stamp_s, now_s):
+            return False
+        if self.odom is not None and sample.stamp_s < self.odom.stamp_s:
+            if sample.stamp_s < self.odom.stamp_s - self.params.time_jump_s:
+                self.time_jump()
+            else:
+                self.reject('out_of_order', now_s)
+                self.tracker.push_odom(sample)
+                return False
+        self.tracker.push_odom(sample)
+        self.odom = sample
+        return True
+
+    def push_markers(self, updates: Iterable[MarkerUpdate], now_s: float) -> List[str]:
+        """Apply the obstacle markers of one message; return the reasons of rejected markers."""
+        if not self._clock_ok(now_s):
+            return ['bad_clock']
+        good: List[MarkerUpdate] = []
+        reasons: List[str] = []
+        for update in updates:
+            if self._future(update.stamp_s, now_s):
+                reasons.append('stamp_in_future')
+            elif update.action == 'add' and 0.0 < update.stamp_s < (
+                    now_s - self.params.obstacle_memory_s):
+                reasons.append('stamp_too_old')
+                self.reject('stamp_too_old', now_s)
+            else:
+                good.append(update)
+        for reason in self.tracker.apply(good, now_s):
+            reasons.append(reason)
+            self.reject(reason, now_s)
+        return reasons
+
+    def push_current(self, sample: CurrentSample, now_s: float) -> bool:
+        """Take a sea-current estimate; return False if it was rejected (and counted)."""
+        if not self._clock_ok(now_s) or self._future(sample.stamp_s, now_s):
+            return False
+        self.current = sample
+        return True
+
+    def push_goal(self, sample: GoalSample, now_s: float) -> bool:
+        """Take a goal; a goal that differs from the current one restarts guidance."""
+        if not self._clock_ok(now_s) or self._future(sample.stamp_s, now_s):
+            return False
+        if self.goal is None or math.hypot(sample.x_m - self.goal.x_m,
+                                           sample.y_m - self.goal.y_m) > NEW_GOAL_EPS_M:
+            self.goal_reached = False
+            self.core.reset()
+            self.counters['goals'] += 1
+        self.goal = sample
+        return True
+
+    # -- messages ---------------------------------------------------------------------------
+
+    def _convert(self, convert: Callable[[], Any], now_s: float) -> Any:
+        """Run an adapter; count a rejection (never raise) and return None on failure."""
+        try:
+            return convert()
+        except Rejected as exc:
+            self.reject(exc.reason, now_s)
+        except Exception:  # noqa: B902 - a malformed duck-typed message must not crash anything
+            self.reject('malformed', now_s)
+        return None
+
+    def on_odom(self, msg: Any, now_s: float) -> bool:
+        """Take a nav_msgs/Odometry (duck-typed)."""
+        p = self.params
+        sample = self._convert(lambda: odom_from_msg(msg, p.world_frame, p.base_frame), now_s)
+        return sample is not None and self.push_odom(sample, now_s)
+
+    def on_obstacles(self, msg: Any, now_s: float) -> List[str]:
+        """Take a visualization_msgs/MarkerArray (duck-typed); return the marker rejections."""
+        p = self.params
+        result = self._convert(lambda: marker_updates_from_msg(
+            msg, p.world_frame, p.base_frame, p.max_markers), now_s)
+        if result is None:
+            return ['malformed']
+        updates, reasons = result
+        for reason in reasons:
+            self.reject(reason, now_s)
+        return reasons + self.push_markers(updates, now_s)
+
+    def on_current(self, msg: Any, now_s: float) -> bool:
+        """Take a geometry_msgs/TwistStamped sea-current estimate (duck-typed)."""
+        p = self.params
+        sample = self._convert(lambda: current_from_msg(
+            msg, p.world_frame, p.base_frame, self._body_pose()), now_s)
+        return sample is not None and self.push_current(sample, now_s)
+
+    def on_goal(self, msg: Any, now_s: float) -> bool:
+        """Take a geometry_msgs/PoseStamped goal (duck-typed)."""
+        p = self.params
+        sample = self._convert(lambda: goal_from_msg(
+            msg, p.world_frame, p.base_frame, self._body_pose()), now_s)
+        return sample is not None and self.push_goal(sample, now_s)
+
+    # -- the fixed-rate step ----------------------------------------------------------------
+
+    def tick(self, now_s: float) -> TickResult:
+        """Run one guidance step at ``now_s`` on the latest odometry sample."""
+        result = self._tick(float(now_s))
+        self.last_state = result.state
+        self.last_output = result.output
+        return result
+
+    def _tick(self, now_s: float) -> TickResult:
+        if not self._clock_ok(now_s):
+            return TickResult(None, 'error', None)
+        self.obstacles = self.tracker.obstacles(now_s)
+        odom = self.odom
+        if odom is None:
+            return TickResult(None, 'no_odom', None)
+        if now_s - odom.stamp_s > self.params.odom_timeout_s:
+            return TickResult(None, 'stale_odom', odom.stamp_s)
+        goal = self.goal
+        if goal is None:
+            return TickResult(None, 'no_goal', odom.stamp_s)
+        if self.goal_reached:
+            return TickResult(None, 'goal_reached', odom.stamp_s)
+        if math.hypot(goal.x_m - odom.x_m, goal.y_m - odom.y_m) <= self.params.goal_tolerance_m:
+            self.goal_reached = True
+            self.counters['goals_reached'] += 1
+            self.core.reset()
+            return TickResult(None, 'goal_reached', odom.stamp_s)
+        current = self.current
+        current_xy = (current.vx_mps, current.vy_mps) if current is not None else (0.0, 0.0)
+        state = VehicleState(odom.x_m, odom.y_m, odom.yaw_rad, odom.vx_mps, odom.vy_mps)
+        start_s = self._clock() if self._clock is not None else 0.0
+        try:
+            self.core.set_world(self.obstacles, current_xy=current_xy)
+            output = self.core.step(state, (goal.x_m, goal.y_m))
+        except Exception as exc:  # noqa: B902 - a core failure must not stop the node
+            self.counters['core_error'] += 1
+            self.last_error = f'{type(exc).__name__}: {exc}'[:200]
+            return TickResult(None, 'error', odom.stamp_s)
+        if self._clock is not None:
+            self._compute_us.append(max(0.0, (self._clock() - start_s) * 1e6))
+        if not _output_finite(output):
+            self.counters['nonfinite_output'] += 1
+            self.last_error = 'core returned a non-finite value'
+            return TickResult(None, 'error', odom.stamp_s)
+        self.counters['steps'] += 1
+        return TickResult(output, 'ok', odom.stamp_s)
+
+    # -- views ------------------------------------------------------------------------------
+
+    @property
+    def zones(self) -> Tuple[SafetyZone, ...]:
+        """Safety zones of the last step (after deformation, shaping and merging)."""
+        return tuple(self.core.zones)
+
+    def odom_age_s(self, now_s: float) -> Optional[float]:
+        """Age of the latest odometry on the caller's clock [s], None without odometry."""
+        return None if self.odom is None else now_s - self.odom.stamp_s
+
+    def distance_to_goal_m(self) -> Optional[float]:
+        """Distance from the latest odometry position to the goal [m], None if unknown."""
+        if self.odom is None or self.goal is None:
+            return None
+        return math.hypot(self.goal.x_m - self.odom.x_m, self.goal.y_m - self.odom.y_m)
+
+    def compute_time_us(self) -> Tuple[Optional[float], Optional[float], Optional[float]]:
+        """(last, mean, max) compute time of the recent steps [us]; None when not measured."""
+        if not self._compute_us:
+            return None, None, None
+        values = list(self._compute_us)
+        return values[-1], sum(values) / len(values), max(values)
+
+    def diagnostics(self, now_s: float) -> Tuple[int, str, Dict[str, str]]:
+        """Return (level 0/1/2, message, key/values) describing the session at ``now_s``."""
+        state = self.last_state
+        out = self.last_output
+        zones = self.zones if state == 'ok' else ()
+        age = self.odom_age_s(now_s)
+        distance = self.distance_to_goal_m()
+        last_us, mean_us, max_us = self.compute_time_us()
+
+        def fmt(value: Optional[float], digits: int = 3) -> str:
+            return 'n/a' if value is None or not math.isfinite(value) else f'{value:.{digits}f}'
+
+        values: Dict[str, str] = {
+            'state': state,
+            'method': self.params.guidance.method,
+            'obstacles tracked': str(len(self.obstacles)),
+            'zones': str(len(zones)),
+            'merged zones': str(sum(1 for z in zones if z.merged)),
+            'active sector': str(out.sector) if out is not None else 'n/a',
+            'active zone': (out.active_zone or 'none') if out is not None else 'n/a',
+            'inside safety zone': str(bool(out and out.inside_zone)).lower(),
+            'goal in zone': str(bool(out and out.goal_in_zone)).lower(),
+            'odometry age [s]': fmt(age),
+            'distance to goal [m]': fmt(distance, 2),
+            'compute time per step [us]': fmt(last_us, 1),
+            'compute time mean [us]': fmt(mean_us, 1),
+            'compute time max [us]': fmt(max_us, 1),
+            'rejected messages': str(sum(self.rejected.values())),
+            'duplicate ids': str(self.tracker.counters['duplicate_id']),
+            'velocity jumps': str(self.tracker.counters['velocity_jump']),
+            'time jumps': str(self.counters['time_jump']),
+            'steps': str(self.counters['steps']),
+        }
+        for reason in sorted(self.rejected):
+            values[f'rejected: {reason}'] = str(self.rejected[reason])
+        if self.last_error:
+            values['last error'] = self.last_error
+
+        if state == 'no_odom':
+            level, message = ERROR, 'no odometry received'
+        elif state == 'stale_odom':
+            level, message = ERROR, f'odometry stale ({fmt(age, 2)} s old)'
+        elif state == 'error':
+            level, message = ERROR, f'guidance step failed: {self.last_error or "bad clock"}'
+        elif state == 'no_goal':
+            level, message = OK, 'waiting for a goal'
+        elif state == 'goal_reached':
+            level, message = OK, 'goal reached'
+        elif out is not None and out.inside_zone:
+            level, message = WARN, 'inside a safety zone: radial escape'
+        elif out is not None and out.goal_in_zone:
+            level, message = WARN, 'goal inside a safety zone'
+        else:
+            level, message = OK, 'guiding'
+        if (level == OK and self._last_reject_s is not None
+                and 0.0 <= now_s - self._last_reject_s < RECENT_REJECTION_S):
+            level = WARN
+            message = f'{message}; rejected input ({self._last_reject_reason})'
+        return level, message, values

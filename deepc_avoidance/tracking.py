@@ -1,0 +1,251 @@
+"""
+Obstacle memory with RViz marker semantics and velocity estimation (no rclpy).
+
+``ObstacleTracker`` turns a stream of ``MarkerUpdate`` values (see ``adapters``) into the tuple of
+world-frame ``Obstacle`` values the guidance core works on:
+
+* ADD/MODIFY inserts or updates an identity (``ns/id``), DELETE removes it, DELETEALL removes all.
+* ``lifetime_s > 0``: the obstacle expires ``lifetime_s`` after it was last received;
+  ``lifetime_s == 0``: it is kept until deleted or until it has not been refreshed for
+  ``obstacle_memory_s`` (the sonar sees only a sector ahead, obstacles that leave its view must
+  not be forgotten at once). Ages are measured on the caller's clock ``now_s`` (the node clock or
+  bag time), so a replay is deterministic.
+* Body-frame markers are placed in the world with the odometry pose nearest their stamp, taken
+  from a short odometry history.
+* The velocity over ground of each identity (v_obst of eq. 6) is the least-squares slope of its
+  world positions over a short window (``velocity_window_s``): zero on the first sighting and
+  until the samples span ``min_velocity_span_s``; a least-squares fit averages out position
+  jitter instead of differencing two noisy detections. A fit faster than ``max_obstacle_speed_mps``
+  (a jump: an identity reused for another object, or an outlier) is rejected: the history restarts
+  at the new position with zero velocity, and the event is counted.
+* The position is the latest detection (not extrapolated), so that a static scene yields the same
+  tuple on every step and the core's zone cache is not rebuilt.
+"""
+
+from __future__ import annotations
+
+import bisect
+from collections import Counter, deque
+from dataclasses import dataclass, field
+import math
+from typing import Deque, Dict, List, Optional, Sequence, Tuple
+
+from .adapters import body_to_world, BodyPose, MarkerUpdate, OdomSample
+from .types import Obstacle, wrap_angle
+
+STAMP_EPS_S = 1e-6
+"""Two detections closer in time than this are the same sample [s]."""
+
+
+@dataclass
+class _Track:
+    """Internal state of one identity."""
+
+    key: str
+    obstacle: Obstacle
+    last_seen_s: float                 # receipt time of the last update, caller's clock [s]
+    lifetime_s: float                  # 0 = keep until obstacle_memory_s without refresh [s]
+    history: Deque[Tuple[float, float, float]] = field(default_factory=deque)  # (t, x, y)
+
+
+class ObstacleTracker:
+    """Obstacle memory: RViz marker semantics, expiry, body-frame placement, velocities."""
+
+    def __init__(self, *, obstacle_memory_s: float = 60.0, velocity_window_s: float = 5.0,
+                 min_velocity_span_s: float = 0.25, max_obstacle_speed_mps: float = 15.0,
+                 odom_history_s: float = 10.0, max_odom_gap_s: float = 1.0,
+                 max_history: int = 32) -> None:
+        """
+        Create an empty tracker.
+
+        :param obstacle_memory_s: forget a lifetime-0 obstacle not refreshed for this long [s].
+        :param velocity_window_s: detections used for the velocity fit [s].
+        :param min_velocity_span_s: the fit needs detections spanning at least this long [s].
+        :param max_obstacle_speed_mps: faster fits are rejected as jumps [m/s].
+        :param odom_history_s: odometry kept for placing body-frame markers [s].
+        :param max_odom_gap_s: a body-frame marker farther than this in time from every odometry
+            sample is rejected (``'no_odom_at_stamp'``) [s].
+        :param max_history: most detections kept per identity.
+        """
+        self.obstacle_memory_s = float(obstacle_memory_s)
+        self.velocity_window_s = float(velocity_window_s)
+        self.min_velocity_span_s = float(min_velocity_span_s)
+        self.max_obstacle_speed_mps = float(max_obstacle_speed_mps)
+        self.odom_history_s = float(odom_history_s)
+        self.max_odom_gap_s = float(max_odom_gap_s)
+        self.max_history = max(2, int(max_history))
+        self.counters: Counter = Counter()
+        self._tracks: Dict[str, _Track] = {}
+        self._odom_t: List[float] = []
+        self._odom: List[OdomSample] = []
+        self._cache: Optional[Tuple[Obstacle, ...]] = None
+
+    # -- odometry history -------------------------------------------------------------------
+
+    def push_odom(self, sample: OdomSample) -> None:
+        """Record an odometry sample for placing body-frame markers (kept sorted by stamp)."""
+        if self._odom_t and sample.stamp_s >= self._odom_t[-1]:
+            self._odom_t.append(sample.stamp_s)
+            self._odom.append(sample)
+        else:
+            index = bisect.bisect_right(self._odom_t, sample.stamp_s)
+            self._odom_t.insert(index, sample.stamp_s)
+            self._odom.insert(index, sample)
+        horizon = self._odom_t[-1] - self.odom_history_s
+        drop = bisect.bisect_left(self._odom_t, horizon)
+        if drop > 0:
+            del self._odom_t[:drop]
+            del self._odom[:drop]
+
+    def pose_at(self, stamp_s: float) -> Optional[BodyPose]:
+        """
+        Return the odometry pose (x, y, yaw) nearest ``stamp_s``, or None if none is close.
+
+        ``stamp_s == 0`` means "latest" (RViz semantics for unstamped markers).
+        """
+        if not self._odom_t:
+            return None
+        if stamp_s == 0.0:
+            sample = self._odom[-1]
+        else:
+            index = bisect.bisect_left(self._odom_t, stamp_s)
+            candidates = [i for i in (index - 1, index) if 0 <= i < len(self._odom_t)]
+            best = min(candidates, key=lambda i: abs(self._odom_t[i] - stamp_s))
+            if abs(self._odom_t[best] - stamp_s) > self.max_odom_gap_s:
+                return None
+            sample = self._odom[best]
+        return sample.x_m, sample.y_m, sample.yaw_rad
+
+    # -- marker updates ---------------------------------------------------------------------
+
+    def apply(self, updates: Sequence[MarkerUpdate], now_s: float) -> List[str]:
+        """
+        Apply the marker updates of one message in order (last duplicate wins).
+
+        :param updates: the converted markers of one MarkerArray.
+        :param now_s: receipt time on the caller's clock [s].
+
+        :return: Reasons of the updates that could not be used (e.g. ``'no_odom_at_stamp'``).
+        :return: Duplicate identities within the message are counted in ``counters`` under
+        :return: ``'duplicate_id'``; velocity jumps under ``'velocity_jump'``.
+        """
+        rejected: List[str] = []
+        seen = set()
+        for update in updates:
+            if update.action == 'deleteall':
+                if self._tracks:
+                    self._tracks.clear()
+                    self._cache = None
+                seen.clear()
+                continue
+            if update.action == 'delete':
+                if self._tracks.pop(update.key, None) is not None:
+                    self._cache = None
+                continue
+            if update.key in seen:
+                self.counters['duplicate_id'] += 1
+            seen.add(update.key)
+            reason = self._add(update, now_s)
+            if reason:
+                rejected.append(reason)
+        return rejected
+
+    def _add(self, update: MarkerUpdate, now_s: float) -> Optional[str]:
+        """Insert or update one identity; return a rejection reason or None."""
+        stamp_s = update.stamp_s if update.stamp_s > 0.0 else now_s
+        x_m, y_m, yaw = update.x_m, update.y_m, update.yaw_rad
+        if update.frame == 'body':
+            pose = self.pose_at(update.stamp_s)
+            if pose is None:
+                return 'no_odom_at_stamp'
+            x_m, y_m = body_to_world(pose, x_m, y_m)
+            yaw = wrap_angle(yaw + pose[2])
+        track = self._tracks.get(update.key)
+        if track is not None and track.history and stamp_s < track.history[-1][0] - STAMP_EPS_S:
+            return 'out_of_order'
+        if track is None:
+            track = _Track(update.key, Obstacle(update.key, x_m, y_m, update.a_m, update.b_m,
+                                                yaw), now_s, update.lifetime_s)
+            self._tracks[update.key] = track
+            self._cache = None
+        history = track.history
+        if history and abs(stamp_s - history[-1][0]) <= STAMP_EPS_S:
+            history[-1] = (history[-1][0], x_m, y_m)
+        else:
+            history.append((stamp_s, x_m, y_m))
+        while len(history) > self.max_history or (
+                len(history) > 2 and history[0][0] < stamp_s - self.velocity_window_s):
+            history.popleft()
+        vx, vy = self._velocity(history)
+        if math.hypot(vx, vy) > self.max_obstacle_speed_mps:
+            self.counters['velocity_jump'] += 1
+            history.clear()
+            history.append((stamp_s, x_m, y_m))
+            vx = vy = 0.0
+        obstacle = Obstacle(update.key, x_m, y_m, update.a_m, update.b_m, yaw, vx, vy)
+        if obstacle != track.obstacle:
+            track.obstacle = obstacle
+            self._cache = None
+        track.last_seen_s = now_s
+        track.lifetime_s = update.lifetime_s
+        return None
+
+    def _velocity(self, history: Deque[Tuple[float, float, float]]) -> Tuple[float, float]:
+        """Least-squares velocity [m/s] over the window; zero below the minimum span."""
+        if len(history) < 2 or history[-1][0] - history[0][0] < self.min_velocity_span_s:
+            return 0.0, 0.0
+        n = float(len(history))
+        t0 = history[-1][0]
+        mean_t = sum(h[0] - t0 for h in history) / n
+        mean_x = sum(h[1] for h in history) / n
+        mean_y = sum(h[2] for h in history) / n
+        stt = sxt = syt = 0.0
+        for t, x, y in history:
+            dt = t - t0 - mean_t
+            stt += dt * dt
+            sxt += dt * (x - mean_x)
+            syt += dt * (y - mean_y)
+        if not stt > 0.0:
+            return 0.0, 0.0
+        vx, vy = sxt / stt, syt / stt
+        if not (math.isfinite(vx) and math.isfinite(vy)):
+            return 0.0, 0.0
+        return vx, vy
+
+    # -- output -----------------------------------------------------------------------------
+
+    def expire(self, now_s: float) -> None:
+        """Drop obstacles whose lifetime or ``obstacle_memory_s`` has run out at ``now_s``."""
+        expired = []
+        for key, track in self._tracks.items():
+            age_s = now_s - track.last_seen_s
+            limit_s = track.lifetime_s if track.lifetime_s > 0.0 else self.obstacle_memory_s
+            if age_s > limit_s:
+                expired.append(key)
+        for key in expired:
+            del self._tracks[key]
+            self.counters['expired'] += 1
+        if expired:
+            self._cache = None
+
+    def obstacles(self, now_s: float) -> Tuple[Obstacle, ...]:
+        """
+        Return the tracked obstacles at ``now_s`` (world frame), sorted by key.
+
+        The same tuple object is returned as long as nothing changed.
+        """
+        self.expire(now_s)
+        if self._cache is None:
+            self._cache = tuple(self._tracks[key].obstacle for key in sorted(self._tracks))
+        return self._cache
+
+    def __len__(self) -> int:
+        """Return the number of tracked identities."""
+        return len(self._tracks)
+
+    def clear(self) -> None:
+        """Forget every obstacle and the odometry history (time jumped backwards)."""
+        self._tracks.clear()
+        self._odom_t.clear()
+        self._odom.clear()
+        self._cache = None
