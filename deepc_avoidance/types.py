@@ -100,7 +100,7 @@ class GuidanceParams:
 
     @property
     def safety_margin_m(self) -> float:
-        """n * L [m]: the enlargement of every obstacle into its safety zone (§2.1)."""
+        """Return n * L [m], the enlargement of every obstacle into its safety zone (§2.1)."""
         return self.safety_factor * self.vehicle_length_m
 
     @property
@@ -135,7 +135,7 @@ class SafetyZone:
 
     @property
     def merged(self) -> bool:
-        """True for a common zone covering several overlapping zones (§2.6)."""
+        """Return True for a common zone covering several overlapping zones (§2.6)."""
         return len(self.members) > 1
 
 

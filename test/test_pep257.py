@@ -7,5 +7,6 @@ import pytest
 @pytest.mark.linter
 @pytest.mark.pep257
 def test_pep257():
-    rc = main(argv=['.', 'test'])
+    # ament convention, plus Google-style sections (Args:, Returns:) and either summary line.
+    rc = main(argv=['--add-ignore', 'D213', 'D406', 'D407', 'D413', '--', '.', 'test'])
     assert rc == 0, 'Found code style errors / warnings'

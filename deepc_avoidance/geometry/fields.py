@@ -1,0 +1,122 @@
+"""Gradient fields of one safety zone, for every method, vectorised over points.
+
+Each point comes with the index of the zone whose field is wanted (the nearest or the second
+nearest zone, §2.5) and the circulation (passing side) chosen for it. The computation happens
+in the zone's display space (§2.4, eqs. 10-12: the zone is the unit circle) and the direction
+is transformed back (eqs. 13-14).
+
+The methods:
+
+``geometric_2005`` — §2.2 exactly as published: sector 3 inside (eq. 2), tangent (eq. 3) when
+the zone blocks the view to the goal, straight to the goal (eq. 4) otherwise, and the blending
+ring of eq. (5) OUTSIDE the zone, between R and R_slid = R + ``ring_width_m``.
+
+``geometric`` — the flyable construction of this package. Outside the zone the gradient lines
+are exactly the tangents and the goal rays, so a vehicle flies the shortest path around a convex
+zone: a straight tangent, the arc of the boundary, a straight line to the goal. The radial
+escape is blended in only INSIDE the zone, in a ring from R - ``ring_width_m`` to R, where the
+outside direction is the boundary tangent in the chosen circulation (the limit of the tangent
+field at the boundary, so the field is continuous across it). Zones are shaped beforehand
+(``zones.shape_flyable``) so that their boundary curvature radius is at least
+v_cruise / design_turn_rate: following a gradient line then never needs a turn rate above the
+design rate — straight segments need none, the boundary arc needs v / rho <= design rate.
+
+``dipole`` — §2.1: the zone's charge q = R / (R + D) (eq. 1; R = 1 and D = |goal| in the
+display space) and the goal's -1, superposed.
+
+``apf`` (benchmark reference only) — a Khatib-style artificial potential field: a unit
+attraction to the goal plus, for every zone closer than rho_0 = ``apf_influence_m``, the
+repulsion eta (1/d - 1/rho_0) / d^2 along the outward distance gradient, eta = rho_0^3 / 18
+(repulsion equals attraction at d = rho_0 / 3). It has the classic local minima.
+"""
+
+from __future__ import annotations
+
+from typing import Optional, Tuple
+
+import numpy as np
+
+from deepc_avoidance.geometry import equations as eq
+from deepc_avoidance.geometry.zones import radial_distance, ZoneArrays
+
+MIN_INNER_RING_FRACTION = 0.2
+"""The inner ring of ``geometric`` never reaches further in than 20 % of the zone radius."""
+
+
+def zone_field(method: str, points: np.ndarray, goal: np.ndarray, za: ZoneArrays,
+               idx: np.ndarray, circulation: np.ndarray, ring_width_m: float,
+               inside_dir: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
+    """Evaluate the gradient of zone ``idx[i]`` at ``points[i]``.
+
+    Args:
+        method: ``geometric``, ``geometric_2005`` or ``dipole``.
+        points: (N, 2) vehicle positions [m], world frame.
+        goal: (2,) goal position [m].
+        za: the zones as arrays.
+        idx: (N,) zone index per point.
+        circulation: (N,) +1 counter-clockwise / -1 clockwise passing, per point.
+        ring_width_m: width of the blending ring [m].
+        inside_dir: optional (N, 2) world-frame escape directions replacing the radial escape
+            of sector 3 (used inside a merged zone, where the nearest member leads out).
+
+    Returns:
+        (G, sector): unit gradients (N, 2) in the world frame and the sector (N,) int:
+        3 inside the zone, 1 when it blocks the view to the goal, 2 otherwise.
+    """
+    c, th, a, b = za.centre[idx], za.theta[idx], za.a[idx], za.b[idx]
+    pt = eq.to_display_space(points, c, th, a, b)                 # eqs. (10)-(12)
+    gt = eq.to_display_space(goal[None, :], c, th, a, b)
+    rho = np.linalg.norm(pt, axis=-1)
+    blocked = eq.line_of_sight_blocked(pt, gt)
+    sector = np.where(rho < 1.0, 3, np.where(blocked, 1, 2))
+
+    if method == 'dipole':
+        q = eq.dipole_charge(1.0, np.linalg.norm(gt, axis=-1))    # eq. (1) in display space
+        g_t = eq.dipole_gradient(pt, np.zeros_like(pt), gt, q)
+        at_centre = rho < 1e-9
+        if np.any(at_centre):
+            g_t = np.where(at_centre[:, None], eq.unit(gt - pt), g_t)
+        return eq.from_display_space(g_t, th, a, b), sector       # eqs. (13)-(14)
+
+    # Radial escape (eq. 2); at the centre itself: sideways, toward the passing side.
+    side = -circulation[:, None]
+    fallback = side * eq.perp(eq.unit(gt))
+    fallback = np.where(np.linalg.norm(fallback, axis=-1, keepdims=True) > 0.5, fallback,
+                        np.array([1.0, 0.0]))
+    radial = np.where(rho[:, None] > 1e-9, pt / np.maximum(rho, 1e-12)[:, None], fallback)
+    if inside_dir is not None:
+        custom = eq.unit(eq.to_display_space(inside_dir, 0.0, th, a, b))
+        radial = np.where(np.linalg.norm(custom, axis=-1, keepdims=True) > 0.5, custom, radial)
+
+    g_out = np.where(blocked[:, None], eq.tangent_gradient(pt, circulation),   # eq. (3)
+                     eq.goal_gradient(pt, gt))                                 # eq. (4)
+    width_t = ring_width_m / b                     # ring width in display-space units
+    if method == 'geometric_2005':
+        with np.errstate(divide='ignore', invalid='ignore'):
+            alpha = np.where(width_t > 1e-12, np.clip((rho - 1.0) / width_t, 0.0, 1.0),
+                             (rho >= 1.0).astype(float))                      # eq. (5)
+        alpha = np.where(rho < 1.0, 0.0, alpha)
+    elif method == 'geometric':
+        r_in = np.maximum(1.0 - width_t, MIN_INNER_RING_FRACTION)
+        alpha = np.clip((rho - r_in) / (1.0 - r_in), 0.0, 1.0)                 # eq. (5), inside
+    else:
+        raise ValueError(f'unknown method {method!r}')
+    g_t = eq.blend(alpha, g_out, radial)
+    return eq.from_display_space(g_t, th, a, b), sector
+
+
+def apf_field(points: np.ndarray, goal: np.ndarray, za: ZoneArrays,
+              influence_m: float) -> np.ndarray:
+    """Khatib-style potential field direction at points (N, 2) (see module docstring)."""
+    attract = eq.unit(goal[None, :] - points)
+    if len(za) == 0:
+        return attract
+    d = radial_distance(points, za)                                  # (N, Z)
+    eta = influence_m ** 3 / 18.0
+    dpos = np.maximum(d, 1e-3)
+    mag = np.where(d < influence_m, eta * (1.0 / dpos - 1.0 / influence_m) / dpos ** 2, 0.0)
+    mag = np.minimum(mag, 1e6)
+    outward = eq.unit(points[:, None, :] - za.centre[None, :, :])    # (N, Z, 2)
+    force = attract + np.sum(mag[..., None] * outward, axis=1)
+    g = eq.unit(force)
+    return np.where(np.linalg.norm(g, axis=-1, keepdims=True) > 0.5, g, attract)

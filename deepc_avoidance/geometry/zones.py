@@ -1,0 +1,263 @@
+"""Safety zones: enlargement (§2.1), deformation by speed (§2.3), flyable shaping, merging (§2.6).
+
+Pipeline, run when the obstacle set, the current or the parameters change (not every step):
+
+1. **Enlargement (§2.1).** The physical ellipse (a, b) becomes the safety zone (a + n L, b + n L).
+   For a circle this is exact; for an ellipse the zone contains every point within n L of the
+   obstacle (the distance between the two confocal-free nested ellipses is smallest at the
+   vertices, where it is n L).
+2. **Deformation (§2.3, eqs. 6-9).** v_res = v_obst - v_current, v_rel = |v_res| / v_cruise.
+   For a circle of radius R, eq. (7) stretches it to a = R (1 + v_rel) along v_res and
+   b = R sqrt(1 + v_rel) across, and eq. (9) shifts its centre by R v_rel along v_res. An obstacle
+   that is already an ellipse gets the same linear stretch M = (1 + v_rel) u u^T +
+   sqrt(1 + v_rel) (I - u u^T) (u = v_res / |v_res|) applied to its shape, and its centre is
+   shifted by h v_rel u, where h is the zone's half-width along u (its support function): both
+   reduce exactly to eqs. (7) and (9) for a circle. v_rel is capped at ``MAX_V_REL``.
+3. **Flyable shaping (method ``geometric`` only).** A vehicle that follows the boundary of a zone
+   at cruise speed v turns at v / kappa_radius; the smallest curvature radius of an ellipse
+   a >= b is b^2 / a (at the ends of the major axis). Every zone whose b^2 / a is below
+   rho_min = v_cruise / design_turn_rate is enlarged to reach it: b -> sqrt(rho_min a) if
+   a >= rho_min, else a circle of radius rho_min. Enlarging only grows a zone, so it still
+   contains the safety zone.
+4. **Merging (§2.6, eqs. 18-19).** Zones that overlap, transitively (a chain of three is one
+   group), are covered by one common zone: each member is replaced by its circumscribing
+   polygon (edges tangent to the zone, eqs. 18-19 mapped by eqs. 13-14), and the smallest
+   enclosing ellipse of all vertices is computed (``ellipse_fit``). For ``geometric`` the
+   common zone is shaped (step 3) and merging repeats until no two zones overlap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from deepc_avoidance.geometry import equations as eq
+from deepc_avoidance.geometry.ellipse_fit import min_enclosing_ellipse
+from deepc_avoidance.types import GuidanceParams, Obstacle, SafetyZone
+
+MAX_V_REL = 5.0
+"""Cap of v_rel (eq. 8): a resulting speed of more than 5 cruise speeds stretches no further."""
+
+OVERLAP_SAMPLES = 48
+"""Boundary samples per zone in the overlap test."""
+
+
+def _canonical(a: float, b: float, theta: float) -> Tuple[float, float, float]:
+    """Order semi-axes so that a >= b, with theta the orientation of a, wrapped to (-pi/2, pi/2]."""
+    if b > a:
+        a, b, theta = b, a, theta + 0.5 * np.pi
+    theta = float(np.arctan2(np.sin(2 * theta), np.cos(2 * theta)) / 2.0)
+    return float(a), float(b), theta
+
+
+def enlarge(obstacle: Obstacle, margin_m: float) -> SafetyZone:
+    """§2.1: the safety zone of an obstacle, enlarged by n L = ``margin_m``."""
+    a, b, theta = _canonical(obstacle.a_m + margin_m, obstacle.b_m + margin_m, obstacle.yaw_rad)
+    return SafetyZone(obstacle.key, float(obstacle.x_m), float(obstacle.y_m), a, b, theta)
+
+
+def deform(zone: SafetyZone, v_obst: Tuple[float, float], v_current: Tuple[float, float],
+           v_cruise: float) -> SafetyZone:
+    """§2.3, eqs. (6)-(9): stretch a zone toward the resulting speed (see module docstring)."""
+    v_res = eq.resulting_speed(v_obst, v_current)                          # eq. (6)
+    v_rel = min(float(eq.relative_speed(v_res, v_cruise)), MAX_V_REL)      # eq. (8)
+    if v_rel < 1e-9:
+        return zone
+    u = v_res / np.linalg.norm(v_res)
+    c, s = np.cos(zone.theta_rad), np.sin(zone.theta_rad)
+    rot = np.array([[c, -s], [s, c]])
+    shape = rot @ np.diag([zone.a_m ** 2, zone.b_m ** 2]) @ rot.T         # E: x^T E^-1 x <= 1
+    uu = np.outer(u, u)
+    stretch = (1.0 + v_rel) * uu + np.sqrt(1.0 + v_rel) * (np.eye(2) - uu)  # eq. (7), general
+    new_shape = stretch @ shape @ stretch.T
+    w, v = np.linalg.eigh(new_shape)
+    a, b = float(np.sqrt(w[1])), float(np.sqrt(w[0]))
+    theta = float(np.arctan2(v[1, 1], v[0, 1]))
+    half_width = float(np.sqrt(u @ shape @ u))                              # support along u
+    centre = np.array([zone.cx_m, zone.cy_m]) + half_width * v_rel * u      # eq. (9), general
+    a, b, theta = _canonical(a, b, theta)
+    return SafetyZone(zone.key, float(centre[0]), float(centre[1]), a, b, theta,
+                      zone.members, zone.member_zones)
+
+
+def shape_flyable(zone: SafetyZone, rho_min_m: float) -> SafetyZone:
+    """Enlarge a zone until its smallest boundary curvature radius b^2 / a >= rho_min_m."""
+    a, b = zone.a_m, zone.b_m
+    if b * b / a >= rho_min_m:
+        return zone
+    if a <= rho_min_m:
+        a = b = rho_min_m
+    else:
+        b = float(np.sqrt(rho_min_m * a))
+    return SafetyZone(zone.key, zone.cx_m, zone.cy_m, a, b, zone.theta_rad,
+                      zone.members, zone.member_zones)
+
+
+def zone_polygon(zone: SafetyZone, n_vertices: int) -> np.ndarray:
+    """Eqs. (18)-(19) mapped by eqs. (13)-(14): polygon vertices circumscribing the zone."""
+    unit_poly = eq.circumscribing_polygon(n_vertices)
+    return eq.point_from_display_space(unit_poly, np.array([zone.cx_m, zone.cy_m]),
+                                       zone.theta_rad, zone.a_m, zone.b_m)
+
+
+def _boundary(zone: SafetyZone, n: int = OVERLAP_SAMPLES) -> np.ndarray:
+    """Return n points on the zone boundary."""
+    t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    circle = np.stack([np.cos(t), np.sin(t)], axis=-1)
+    return eq.point_from_display_space(circle, np.array([zone.cx_m, zone.cy_m]),
+                                       zone.theta_rad, zone.a_m, zone.b_m)
+
+
+def _inside(zone: SafetyZone, pts: np.ndarray) -> np.ndarray:
+    x = eq.to_display_space(pts, np.array([zone.cx_m, zone.cy_m]), zone.theta_rad,
+                            zone.a_m, zone.b_m)
+    return np.sum(x * x, axis=-1) <= 1.0
+
+
+def zones_overlap(z1: SafetyZone, z2: SafetyZone) -> bool:
+    """Return True when two zones overlap (boundary samples or a centre inside the other).
+
+    Two ellipses that cross must have a boundary point of one inside the other; the test
+    samples ``OVERLAP_SAMPLES`` boundary points of each, so crossings thinner than the sample
+    spacing (about 2 pi a / 48) can be missed — far below the size of a safety zone.
+    """
+    d = np.hypot(z1.cx_m - z2.cx_m, z1.cy_m - z2.cy_m)
+    if d > z1.a_m + z2.a_m:
+        return False
+    if _inside(z1, np.array([[z2.cx_m, z2.cy_m]]))[0] or _inside(
+            z2, np.array([[z1.cx_m, z1.cy_m]]))[0]:
+        return True
+    return bool(np.any(_inside(z2, _boundary(z1))) or np.any(_inside(z1, _boundary(z2))))
+
+
+def overlap_groups(zones: Sequence[SafetyZone]) -> List[List[int]]:
+    """Group zone indices by transitive overlap (union-find); singletons included."""
+    n = len(zones)
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    if n > 1:
+        cx = np.array([z.cx_m for z in zones])
+        cy = np.array([z.cy_m for z in zones])
+        ra = np.array([z.a_m for z in zones])
+        # Broad phase: bounding circles of radius a (vectorised), then the exact-ish test.
+        dist = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :])
+        cand = np.argwhere(np.triu(dist <= ra[:, None] + ra[None, :], k=1))
+        for i, j in cand:
+            ri, rj = find(int(i)), find(int(j))
+            if ri != rj and zones_overlap(zones[i], zones[j]):
+                parent[ri] = rj
+    groups: Dict[int, List[int]] = {}
+    for i in range(n):
+        groups.setdefault(find(i), []).append(i)
+    return [sorted(g) for g in groups.values()]
+
+
+class ZoneBuilder:
+    """Build the zone set from obstacles; caches merged ellipses per member set (warm start).
+
+    The cache keys a merged group by its member keys; when the same group is merged again
+    (positions jitter with sonar noise), the Khachiyan weights of the last solve warm-start it.
+    """
+
+    def __init__(self) -> None:
+        self._warm: Dict[Tuple[str, ...], np.ndarray] = {}
+
+    def build(self, obstacles: Sequence[Obstacle], current_xy: Tuple[float, float],
+              params: GuidanceParams) -> Tuple[SafetyZone, ...]:
+        """Return the safety zones for the guidance (see module docstring for the steps)."""
+        margin = params.safety_margin_m
+        flyable = params.method == 'geometric'
+        rho_min = params.min_curvature_radius_m
+        zones: List[SafetyZone] = []
+        for ob in obstacles:
+            z = enlarge(ob, margin)
+            z = deform(z, (ob.vx_mps, ob.vy_mps), current_xy, params.cruise_speed_mps)
+            if flyable:
+                z = shape_flyable(z, rho_min)
+            zones.append(z)
+        used = set()
+        for _ in range(len(zones) + 1):
+            groups = overlap_groups(zones)
+            if all(len(g) == 1 for g in groups):
+                break
+            merged: List[SafetyZone] = []
+            for g in groups:
+                if len(g) == 1:
+                    merged.append(zones[g[0]])
+                    continue
+                z = self._merge([zones[i] for i in g], params.polygon_vertices)
+                if flyable:
+                    z = shape_flyable(z, rho_min)
+                merged.append(z)
+                used.add(z.members)
+            zones = merged
+        self._warm = {k: v for k, v in self._warm.items() if k in used}
+        return tuple(zones)
+
+    def _merge(self, members: Sequence[SafetyZone], n_vertices: int) -> SafetyZone:
+        """§2.6: the smallest ellipse around the circumscribing polygons of the members."""
+        leaves: List[SafetyZone] = []
+        for m in members:
+            leaves.extend(m.member_zones if m.merged else (m,))
+        keys = tuple(sorted(z.key for z in leaves))
+        vertices = np.vstack([zone_polygon(m, n_vertices) for m in members])
+        ell, weights, _ = min_enclosing_ellipse(vertices, u0=self._warm.get(keys))
+        if weights is not None:
+            self._warm[keys] = weights
+        a, b, theta = _canonical(ell.a, ell.b, ell.theta)
+        return SafetyZone('merged:' + '+'.join(keys), ell.cx, ell.cy, a, b, theta,
+                          members=keys, member_zones=tuple(leaves))
+
+
+@dataclass(frozen=True)
+class ZoneArrays:
+    """Zones as arrays for vectorised field evaluation (index i = zone i)."""
+
+    centre: np.ndarray   # (Z, 2) [m]
+    a: np.ndarray        # (Z,) [m]
+    b: np.ndarray        # (Z,) [m]
+    theta: np.ndarray    # (Z,) [rad]
+    merged: np.ndarray   # (Z,) bool
+
+    @staticmethod
+    def of(zones: Sequence[SafetyZone]) -> 'ZoneArrays':
+        """Pack zones into arrays."""
+        return ZoneArrays(
+            centre=np.array([[z.cx_m, z.cy_m] for z in zones], float).reshape(-1, 2),
+            a=np.array([z.a_m for z in zones], float),
+            b=np.array([z.b_m for z in zones], float),
+            theta=np.array([z.theta_rad for z in zones], float),
+            merged=np.array([z.merged for z in zones], bool))
+
+    def __len__(self) -> int:
+        """Return the number of zones."""
+        return len(self.a)
+
+
+def radial_distance(points: np.ndarray, za: ZoneArrays,
+                    idx: Optional[np.ndarray] = None) -> np.ndarray:
+    """Signed distance [m] from points to zone boundaries, along the ray from the centre.
+
+    With rho = |x~| (eqs. 10-12), the point lies on the zone scaled by rho; its distance to the
+    boundary along the centre ray is |x - c| (1 - 1/rho): exact for circles, continuous,
+    negative inside, and cheap for thousands of zones. Shape (N, Z), or (N,) with ``idx``
+    (one zone index per point).
+    """
+    if idx is None:
+        p = points[:, None, :]
+        c, th, a, b = za.centre[None], za.theta[None], za.a[None], za.b[None]
+    else:
+        p = points
+        c, th, a, b = za.centre[idx], za.theta[idx], za.a[idx], za.b[idx]
+    xt = eq.to_display_space(p, c, th, a, b)
+    rho = np.linalg.norm(xt, axis=-1)
+    r = np.linalg.norm(p - c, axis=-1)
+    return np.where(rho > 1e-12, r * (1.0 - 1.0 / np.maximum(rho, 1e-12)), -np.minimum(a, b))
