@@ -1,0 +1,200 @@
+"""
+Quality metrics of one run: the result row of INTERFACE.md plus a few extras.
+
+Pure Python + numpy, no rclpy. Inputs are time series in simulated seconds, world frame [m].
+
+Row fields (INTERFACE.md "Run results"):
+    scenario, method, reached, collision, min_clearance [m], path_length [m],
+    max_abs_turn_rate [rad/s], mean_abs_turn_rate [rad/s], time_to_goal [s],
+    steps, mean_step_us, p99_step_us
+and the extras
+    chatter_per_min   sign changes of the published turn-rate setpoint per minute of run
+                      (setpoints with |r| < 1e-3 rad/s are ignored)
+    near_misses       separate episodes with clearance under 5 m
+    side_switches     changes of the side on which the vehicle passes an obstacle while within
+                      3 zone radii of it; side = sign of cross(goal direction, vehicle->obstacle)
+    duration          simulated time of the run [s]
+
+``min_clearance`` is the smallest signed distance between the vehicle's position and any true
+obstacle boundary (negative = inside), ``collision = min_clearance < vehicle_length / 2``.
+Values that do not exist are ``None`` (JSON null), never NaN/inf: ``time_to_goal`` when the goal
+was not reached, ``min_clearance`` without obstacles, the step timings without guidance ticks.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Dict, List, Optional, Sequence, Tuple
+
+from deepc_avoidance.sim.collision import signed_distance
+from deepc_avoidance.sim.scenario import Scenario
+import numpy as np
+
+NEAR_MISS_M = 5.0
+"""Clearance below which an episode counts as a near miss [m]."""
+
+TURN_RATE_DEADBAND_RADPS = 1e-3
+"""Setpoints smaller than this do not count for chatter [rad/s]."""
+
+SIDE_RANGE_ZONE_RADII = 3.0
+"""Side switches are counted while within this many zone radii of an obstacle."""
+
+SIDE_DEADBAND_M = 1.0
+"""Lateral offsets below this do not define a side (vehicle on the symmetry axis) [m]."""
+
+
+def clearance_series(scenario: Scenario, t_s: Sequence[float], x_m: Sequence[float],
+                     y_m: Sequence[float]) -> np.ndarray:
+    """Per-sample smallest signed distance to any true obstacle (+inf without obstacles)."""
+    t = np.asarray(t_s, float)
+    x = np.asarray(x_m, float)
+    y = np.asarray(y_m, float)
+    out = np.full(len(t), np.inf)
+    # circles in closed form first (vectorised), ellipses exactly where they may be nearer
+    for o in sorted(scenario.obstacles, key=lambda o: not o.is_circle):
+        centre_dist = np.hypot(x - (o.x + o.vx * t), y - (o.y + o.vy * t))
+        if o.is_circle:
+            np.minimum(out, centre_dist - o.a, out=out)
+            continue
+        for k in np.nonzero(centre_dist - o.a < out)[0]:
+            d = signed_distance(o.a, o.b, o.x + o.vx * t[k], o.y + o.vy * t[k], o.yaw,
+                                x[k], y[k])
+            if d < out[k]:
+                out[k] = d
+    return out
+
+
+def path_length(x_m: Sequence[float], y_m: Sequence[float]) -> float:
+    """Length of the polyline through the positions [m]."""
+    if len(x_m) < 2:
+        return 0.0
+    return float(np.sum(np.hypot(np.diff(np.asarray(x_m, float)),
+                                 np.diff(np.asarray(y_m, float)))))
+
+
+def chatter_per_min(turn_rate_radps: Sequence[float], duration_s: float) -> float:
+    """Sign changes of the turn-rate setpoint per minute (|r| < 1e-3 rad/s ignored)."""
+    r = np.asarray([v for v in turn_rate_radps if math.isfinite(v)], float)
+    signs = np.sign(r[np.abs(r) >= TURN_RATE_DEADBAND_RADPS])
+    changes = int(np.count_nonzero(signs[1:] != signs[:-1])) if len(signs) > 1 else 0
+    if duration_s <= 0.0:
+        return 0.0
+    return changes / (duration_s / 60.0)
+
+
+def near_misses(clearance_m: Sequence[float], threshold_m: float = NEAR_MISS_M) -> int:
+    """Count separate episodes with clearance below threshold_m."""
+    below = np.asarray(clearance_m, float) < threshold_m
+    if len(below) == 0:
+        return 0
+    return int(below[0]) + int(np.count_nonzero(below[1:] & ~below[:-1]))
+
+
+def side_switches(scenario: Scenario, t_s: Sequence[float], x_m: Sequence[float],
+                  y_m: Sequence[float], *, safety_factor: float = 2.0) -> int:
+    """
+    Count changes of passing side per obstacle while within 3 zone radii of it (summed).
+
+    The side of obstacle o at a sample is sign(cross(g, p_o - p)) with g the unit direction
+    from the vehicle to the goal; lateral offsets |cross| < 1 m are ignored. The side memory
+    of an obstacle is cleared when the vehicle leaves its neighbourhood.
+    """
+    gx, gy = scenario.goal
+    margin = safety_factor * scenario.vehicle.length
+    total = 0
+    for o in scenario.obstacles:
+        reach = SIDE_RANGE_ZONE_RADII * (o.a + margin)
+        last = 0
+        for t, x, y in zip(t_s, x_m, y_m):
+            ox, oy = o.x + o.vx * t, o.y + o.vy * t
+            if math.hypot(ox - x, oy - y) > reach:
+                last = 0
+                continue
+            dgx, dgy = gx - x, gy - y
+            norm = math.hypot(dgx, dgy)
+            if norm < 1e-9:
+                continue
+            lateral = (dgx * (oy - y) - dgy * (ox - x)) / norm
+            if abs(lateral) < SIDE_DEADBAND_M:
+                continue
+            side = 1 if lateral > 0.0 else -1
+            if last != 0 and side != last:
+                total += 1
+            last = side
+    return total
+
+
+def _finite_or_none(value: Optional[float]) -> Optional[float]:
+    if value is None or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def result_row(scenario: Scenario, method: str, *, t_s: Sequence[float],
+               x_m: Sequence[float], y_m: Sequence[float],
+               turn_rate_setpoints_radps: Sequence[float], reached: bool,
+               time_to_goal_s: Optional[float], step_us: Sequence[float] = (),
+               safety_factor: float = 2.0) -> Dict:
+    """
+    Compute the result row of one run (INTERFACE.md fields plus extras; see module docstring).
+
+    :param scenario: the scenario run (true obstacles, vehicle length, goal).
+    :param method: guidance method name.
+    :param t_s, x_m, y_m: vehicle trajectory samples (simulated time, world frame).
+    :param turn_rate_setpoints_radps: every published turn-rate setpoint.
+    :param reached: the goal was reached (within goal tolerance).
+    :param time_to_goal_s: simulated time of reaching the goal (None if not reached).
+    :param step_us: compute time of each guidance tick [us].
+    :param safety_factor: n of the safety zone (for the side-switch neighbourhood).
+
+    :return: A JSON-ready dict (no NaN/inf).
+    """
+    t = list(t_s)
+    clear = clearance_series(scenario, t, x_m, y_m)
+    min_clear = float(np.min(clear)) if len(clear) else math.inf
+    rates = np.asarray([v for v in turn_rate_setpoints_radps if math.isfinite(v)], float)
+    steps = np.asarray([v for v in step_us if math.isfinite(v)], float)
+    duration = float(t[-1] - t[0]) if len(t) > 1 else 0.0
+    collision = bool(math.isfinite(min_clear) and min_clear < scenario.vehicle.length / 2.0)
+    return {
+        'scenario': scenario.name,
+        'method': method,
+        'reached': bool(reached),
+        'collision': collision,
+        'min_clearance': _finite_or_none(min_clear),
+        'path_length': path_length(x_m, y_m),
+        'max_abs_turn_rate': float(np.max(np.abs(rates))) if len(rates) else 0.0,
+        'mean_abs_turn_rate': float(np.mean(np.abs(rates))) if len(rates) else 0.0,
+        'time_to_goal': _finite_or_none(time_to_goal_s) if reached else None,
+        'steps': int(len(steps)) if len(steps) else int(len(rates)),
+        'mean_step_us': float(np.mean(steps)) if len(steps) else None,
+        'p99_step_us': float(np.percentile(steps, 99)) if len(steps) else None,
+        'chatter_per_min': chatter_per_min(rates, duration),
+        'near_misses': near_misses(clear),
+        'side_switches': side_switches(scenario, t, x_m, y_m, safety_factor=safety_factor),
+        'duration': duration,
+    }
+
+
+def format_row(row: Dict) -> str:
+    """One-line human summary of a result row."""
+    def f(key: str, fmt: str) -> str:
+        v = row.get(key)
+        return 'n/a' if v is None else format(v, fmt)
+    return (f"{row.get('scenario')} [{row.get('method')}]: "
+            f"reached={row.get('reached')} collision={row.get('collision')} "
+            f"min_clearance={f('min_clearance', '.1f')} m "
+            f"path={f('path_length', '.1f')} m time={f('time_to_goal', '.1f')} s "
+            f"max|r|={f('max_abs_turn_rate', '.4f')} mean|r|={f('mean_abs_turn_rate', '.4f')} "
+            f"rad/s chatter={f('chatter_per_min', '.2f')}/min "
+            f"side_switches={row.get('side_switches')} "
+            f"step={f('mean_step_us', '.0f')}/{f('p99_step_us', '.0f')} us")
+
+
+def trajectory_arrays(samples: List[Tuple[float, float, float]]
+                      ) -> Tuple[List[float], List[float], List[float]]:
+    """Split [(t, x, y), ...] into three lists."""
+    if not samples:
+        return [], [], []
+    t, x, y = zip(*samples)
+    return list(t), list(x), list(y)
