@@ -1,0 +1,233 @@
+"""
+Offline closed loop: world + sonar -> GuidanceSession -> setpoints -> autopilot + vehicle.
+
+Pure Python, no rclpy, no DDS: the loop ``benchmark`` and the tests run. It uses the SAME
+``GuidanceSession`` as ``guidance_node`` (inputs as plain ``push_*`` values, one ``tick`` per
+guidance period at the session's ``rate_hz``) and the same vehicle model as ``sim_vehicle``.
+
+Per simulation step of ``dt_s`` (simulated seconds):
+
+1. odometry of the vehicle state goes to the session (every step);
+2. when the sonar is due, its detections go to the session as ``MarkerUpdate`` values
+   (``ground_truth=True``: every true obstacle, exact, every guidance period);
+3. when a guidance period is due, the session ticks (compute time measured with
+   ``time.perf_counter`` around ``tick``); its course and turn-rate setpoints are held;
+4. the vehicle's autopilot follows the held setpoints under the scenario's turn-rate limit
+   (``vehicle.max_turn_rate`` is also the guidance's ``max_turn_rate``).
+
+The run ends when the vehicle is within ``goal_tolerance`` of the goal or at ``max_time``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+import math
+import time
+from typing import Any, Dict, List, Mapping, Optional, Tuple
+
+from deepc_avoidance.adapters import CurrentSample, GoalSample, MarkerUpdate, OdomSample
+from deepc_avoidance.session import GuidanceSession, SessionParams
+from deepc_avoidance.sim.metrics import result_row
+from deepc_avoidance.sim.scenario import Scenario
+from deepc_avoidance.sim.sonar import Sonar, SonarDetection
+from deepc_avoidance.sim.vehicle import Vehicle, VehicleParams
+from deepc_avoidance.sim.world import World
+from deepc_avoidance.types import GuidanceParams
+
+CURRENT_PERIOD_S = 1.0
+"""The current estimate is sent to the guidance this often [s]."""
+
+
+@dataclass
+class RunResult:
+    """
+    Time series and result row of one run.
+
+    :ivar scenario: the scenario run.
+    :ivar method: guidance method.
+    :ivar row: the result row (``deepc_avoidance.sim.metrics.result_row``).
+    :ivar t_s, x_m, y_m, yaw_rad, r_radps: vehicle state per simulation step (r = actual rate).
+    :ivar tick_t_s: time of each guidance tick that produced setpoints [s].
+    :ivar turn_rate_radps, course_rad: published setpoints of those ticks.
+    :ivar sector, inside_zone, goal_in_zone: guidance status of those ticks.
+    :ivar step_us: compute time of every guidance tick [us].
+    :ivar reached: goal reached; ``time_to_goal_s`` its time (None otherwise).
+    :ivar zones: safety zones of the last guidance tick (for plots).
+    :ivar detections: number of sonar detections delivered to the guidance.
+    """
+
+    scenario: Scenario
+    method: str
+    row: Dict[str, Any] = field(default_factory=dict)
+    t_s: List[float] = field(default_factory=list)
+    x_m: List[float] = field(default_factory=list)
+    y_m: List[float] = field(default_factory=list)
+    yaw_rad: List[float] = field(default_factory=list)
+    r_radps: List[float] = field(default_factory=list)
+    tick_t_s: List[float] = field(default_factory=list)
+    turn_rate_radps: List[float] = field(default_factory=list)
+    course_rad: List[float] = field(default_factory=list)
+    sector: List[int] = field(default_factory=list)
+    inside_zone: List[bool] = field(default_factory=list)
+    goal_in_zone: List[bool] = field(default_factory=list)
+    step_us: List[float] = field(default_factory=list)
+    reached: bool = False
+    time_to_goal_s: Optional[float] = None
+    zones: Tuple[Any, ...] = ()
+    detections: int = 0
+
+
+def vehicle_params(scenario: Scenario) -> VehicleParams:
+    """Return the vehicle model parameters of a scenario."""
+    v = scenario.vehicle
+    return VehicleParams(length_m=v.length, cruise_speed_mps=v.cruise_speed,
+                         max_turn_rate_radps=v.max_turn_rate,
+                         turn_time_constant_s=v.turn_time_constant,
+                         heading_gain_per_s=v.heading_gain)
+
+
+def guidance_params(scenario: Scenario, method: str,
+                    overrides: Optional[Mapping[str, Any]] = None) -> GuidanceParams:
+    """
+    Guidance parameters for a scenario: vehicle length, cruise speed and turn-rate limit.
+
+    :param scenario: the scenario (its vehicle sets length, cruise speed, max turn rate).
+    :param method: guidance method.
+    :param overrides: further ``GuidanceParams`` fields by name.
+    :raises ValueError: an override names no field of ``GuidanceParams``.
+    """
+    v = scenario.vehicle
+    params = GuidanceParams(method=method, vehicle_length_m=v.length,
+                            cruise_speed_mps=v.cruise_speed, max_turn_rate_radps=v.max_turn_rate)
+    if overrides:
+        names = {f.name for f in fields(GuidanceParams)}
+        unknown = sorted(set(overrides) - names)
+        if unknown:
+            raise ValueError(f'unknown GuidanceParams field(s): {", ".join(unknown)}')
+        params = replace(params, **dict(overrides))
+    return params
+
+
+def session_params(scenario: Scenario, method: str, *, rate_hz: float = 10.0,
+                   guidance_overrides: Optional[Mapping[str, Any]] = None,
+                   session_overrides: Optional[Mapping[str, Any]] = None) -> SessionParams:
+    """Build the session parameters of a run (goal tolerance and heading gain from the scenario)."""
+    params = SessionParams(guidance=guidance_params(scenario, method, guidance_overrides),
+                           rate_hz=rate_hz, goal_tolerance_m=scenario.goal_tolerance,
+                           heading_gain_per_s=scenario.vehicle.heading_gain)
+    if session_overrides:
+        params = replace(params, **dict(session_overrides))
+    return params
+
+
+def detection_to_update(det: SonarDetection) -> MarkerUpdate:
+    """Convert a sonar detection to the session's ``MarkerUpdate``."""
+    return MarkerUpdate(key=det.key, action=det.action, stamp_s=det.stamp_s, frame=det.frame,
+                        x_m=det.x_m, y_m=det.y_m, yaw_rad=det.yaw_rad, a_m=det.a_m,
+                        b_m=det.b_m, lifetime_s=det.lifetime_s)
+
+
+def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
+                dt_s: float = 0.05, rate_hz: float = 10.0, ground_truth: bool = False,
+                sonar_frame: str = 'world',
+                guidance_overrides: Optional[Mapping[str, Any]] = None,
+                session_overrides: Optional[Mapping[str, Any]] = None,
+                max_time_s: Optional[float] = None) -> RunResult:
+    """
+    Fly one scenario in the offline closed loop.
+
+    :param scenario: the validated scenario.
+    :param method: guidance method (``geometric``, ``geometric_2005``, ``dipole``, ``apf``).
+    :param seed: seed of the sonar's noise and dropouts.
+    :param dt_s: simulation step [s] (the guidance ticks every ``1 / rate_hz``).
+    :param rate_hz: guidance rate [Hz].
+    :param ground_truth: give the guidance every true obstacle exactly (no sonar).
+    :param sonar_frame: ``'world'`` or ``'body'`` frame of the sonar reports.
+    :param guidance_overrides: ``GuidanceParams`` fields to override.
+    :param session_overrides: ``SessionParams`` fields to override (not ``guidance``).
+    :param max_time_s: end time [s] (default: the scenario's ``max_time``).
+    :return: the run's time series and result row.
+    :raises ValueError: bad arguments (non-positive step or rate, unknown override, bad params).
+    """
+    if not (math.isfinite(dt_s) and dt_s > 0.0):
+        raise ValueError(f'dt_s must be finite and > 0, got {dt_s!r}')
+    if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+        raise ValueError(f'rate_hz must be finite and > 0, got {rate_hz!r}')
+    sp = session_params(scenario, method, rate_hz=rate_hz,
+                        guidance_overrides=guidance_overrides,
+                        session_overrides=session_overrides)
+    session = GuidanceSession(sp)
+    world = World(scenario)
+    sonar = Sonar(scenario.sonar, seed=seed)
+    v = scenario.vehicle
+    vehicle = Vehicle(vehicle_params(scenario), x_m=v.x, y_m=v.y, yaw_rad=v.yaw)
+    vehicle.set_current(world.current_at(0.0))
+    end_s = scenario.max_time if max_time_s is None else max_time_s
+    result = RunResult(scenario, method)
+    gx, gy = scenario.goal
+    tick_period = 1.0 / rate_hz
+    next_tick = 0.0
+    next_current = 0.0
+    course = v.yaw
+    turn_rate_ff = 0.0
+    k = 0
+    session.push_goal(GoalSample(0.0, gx, gy), 0.0)
+    while True:
+        t = k * dt_s
+        st = vehicle.state
+        result.t_s.append(t)
+        result.x_m.append(st.x_m)
+        result.y_m.append(st.y_m)
+        result.yaw_rad.append(st.yaw_rad)
+        result.r_radps.append(st.turn_rate_radps)
+        if math.hypot(gx - st.x_m, gy - st.y_m) <= scenario.goal_tolerance:
+            result.reached = True
+            result.time_to_goal_s = t
+            break
+        if t > end_s - 1e-9:
+            break
+        session.push_odom(OdomSample(t, st.x_m, st.y_m, st.yaw_rad, st.vx_mps, st.vy_mps), t)
+        if t >= next_current - 1e-9:
+            cx, cy = world.current_at(t)
+            session.push_current(CurrentSample(t, cx, cy), t)
+            next_current += CURRENT_PERIOD_S
+        tick_due = t >= next_tick - 1e-9
+        if ground_truth:
+            if tick_due:
+                updates = [MarkerUpdate(f'truth/{o.obstacle_id}', 'add', t, 'world', o.x, o.y,
+                                        o.yaw, o.a, o.b, 0.0)
+                           for o in world.obstacle_specs_at(t)]
+                session.push_markers(updates, t)
+        elif sonar.due(t):
+            dets = sonar.ping(t, world.obstacle_specs_at(t), st.x_m, st.y_m, st.yaw_rad,
+                              frame=sonar_frame)
+            result.detections += len(dets)
+            if dets:
+                session.push_markers([detection_to_update(d) for d in dets], t)
+        if tick_due:
+            next_tick += tick_period
+            start = time.perf_counter()
+            tick = session.tick(t)
+            result.step_us.append((time.perf_counter() - start) * 1e6)
+            out = tick.output
+            if out is not None:
+                course = out.course_rad
+                turn_rate_ff = out.turn_rate_radps
+                result.tick_t_s.append(t)
+                result.turn_rate_radps.append(out.turn_rate_radps)
+                result.course_rad.append(out.course_rad)
+                result.sector.append(out.sector)
+                result.inside_zone.append(out.inside_zone)
+                result.goal_in_zone.append(out.goal_in_zone)
+            elif tick.state == 'goal_reached':
+                turn_rate_ff = 0.0
+        vehicle.step(dt_s, course_rad=course, turn_rate_ff_radps=turn_rate_ff,
+                     current_xy=world.current_at(t))
+        k += 1
+    result.zones = session.zones
+    result.row = result_row(
+        scenario, method, t_s=result.t_s, x_m=result.x_m, y_m=result.y_m,
+        turn_rate_setpoints_radps=result.turn_rate_radps, reached=result.reached,
+        time_to_goal_s=result.time_to_goal_s, step_us=result.step_us,
+        safety_factor=sp.guidance.safety_factor)
+    return result
