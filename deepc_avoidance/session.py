@@ -27,6 +27,7 @@ from typing import Any, Callable, Deque, Dict, Iterable, List, Optional, Tuple
 from .adapters import (current_from_msg, CurrentSample, DEFAULT_MAX_MARKERS, goal_from_msg,
                        GoalSample, marker_updates_from_msg, MarkerUpdate, odom_from_msg,
                        OdomSample, Rejected)
+from .guidance import Guidance, validate_params
 from .tracking import ObstacleTracker
 from .types import (BENCHMARK_METHODS, GuidanceOutput, GuidanceParams, Obstacle, SafetyZone,
                     VehicleState, wrap_angle)
@@ -39,6 +40,9 @@ OK, WARN, ERROR = 0, 1, 2
 
 NEW_GOAL_EPS_M = 1e-3
 """A goal farther than this from the current one is a new goal (restarts guidance) [m]."""
+
+MAX_CURVATURE_RADIUS_M = 1000.0
+"""Largest accepted cruise_speed / turn rate, the radius the zones are shaped to [m]."""
 
 RECENT_REJECTION_S = 5.0
 """Diagnostics WARN for this long after a rejected input [s]."""
@@ -85,47 +89,37 @@ class SessionParams:
         """
         g = self.guidance
         out: List[str] = []
-        if g.method not in tuple(methods):
+        methods = tuple(methods)
+        if g.method not in methods:
             out.append(f'method {g.method!r} is not one of {", ".join(methods)}')
+        else:
+            try:
+                validate_params(g)
+            except ValueError as exc:
+                out.append(str(exc))
         positive = {
             'rate_hz': self.rate_hz, 'odom_timeout': self.odom_timeout_s,
             'obstacle_memory': self.obstacle_memory_s, 'goal_tolerance': self.goal_tolerance_m,
-            'vehicle_length': g.vehicle_length_m, 'cruise_speed': g.cruise_speed_mps,
-            'max_turn_rate': g.max_turn_rate_radps,
-            'design_turn_rate': g.design_turn_rate_radps, 'ring_width': g.ring_width_m,
-            'd_line_max': g.d_line_max_m, 'velocity_window': self.velocity_window_s,
-            'max_obstacle_speed': self.max_obstacle_speed_mps,
-            'time_jump': self.time_jump_s,
+            'velocity_window': self.velocity_window_s,
+            'max_obstacle_speed': self.max_obstacle_speed_mps, 'time_jump': self.time_jump_s,
         }
-        non_negative = {
-            'safety_factor': g.safety_factor, 'heading_gain': self.heading_gain_per_s,
-            'side_hysteresis': g.side_hysteresis_m, 'max_future': self.max_future_s,
-            'apf_influence': g.apf_influence_m,
-        }
+        non_negative = {'heading_gain': self.heading_gain_per_s, 'max_future': self.max_future_s}
         for name, value in positive.items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
                 out.append(f'{name} must be a finite number > 0 (got {value!r})')
         for name, value in non_negative.items():
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
                 out.append(f'{name} must be a finite number >= 0 (got {value!r})')
-        if g.polygon_vertices < 8 or g.polygon_vertices % 4:
-            out.append(f'polygon_vertices must be a multiple of 4 and >= 8 '
-                       f'(got {g.polygon_vertices})')
         if self.max_markers < 1:
             out.append(f'max_markers must be >= 1 (got {self.max_markers})')
         if not self.world_frame.strip('/') or not self.base_frame.strip('/'):
             out.append('world_frame and base_frame must not be empty')
         elif self.world_frame.strip('/') == self.base_frame.strip('/'):
             out.append(f'world_frame and base_frame must differ (both {self.world_frame!r})')
-        if not out and g.method == 'geometric' and g.ring_width_m >= g.safety_margin_m:
-            # The geometric ring lies inside the zone, R - ring_width .. R; R >= n * L for the
-            # smallest obstacle, so the ring must be narrower than the safety margin.
-            out.append(f'ring_width ({g.ring_width_m:g} m) must be smaller than '
-                       f'safety_factor * vehicle_length ({g.safety_margin_m:g} m) '
-                       f'for method geometric')
-        if not out and self.odom_timeout_s < 0.5 / self.rate_hz:
-            out.append(f'odom_timeout ({self.odom_timeout_s:g} s) must be at least half a '
-                       f'guidance period ({0.5 / self.rate_hz:g} s)')
+        if not out and g.min_curvature_radius_m > MAX_CURVATURE_RADIUS_M:
+            # geometric shapes every zone to this curvature radius: kilometres are a typo.
+            out.append(f'cruise_speed / min(design_turn_rate, max_turn_rate) = '
+                       f'{g.min_curvature_radius_m:g} m exceeds {MAX_CURVATURE_RADIUS_M:g} m')
         return out
 
 
@@ -159,12 +153,6 @@ def cmd_vel_turn_rate(course_rad: float, yaw_rad: float, turn_rate_radps: float,
     return max(-max_turn_rate_radps, min(max_turn_rate_radps, value))
 
 
-def _default_core(params: GuidanceParams) -> Any:
-    """Build the guidance core (imported here so that a core import error names itself)."""
-    from .guidance import Guidance
-    return Guidance(params)
-
-
 def _output_finite(out: GuidanceOutput) -> bool:
     """Return True if every number of ``out`` is finite."""
     values = (out.gradient_xy[0], out.gradient_xy[1], out.course_rad, out.turn_rate_radps,
@@ -194,7 +182,7 @@ class GuidanceSession:
         if problems:
             raise ValueError('; '.join(problems))
         self._clock = clock
-        self._core_factory = core_factory or _default_core
+        self._core_factory = core_factory or Guidance
         self.core = self._core_factory(self.params.guidance)
         self.tracker = self._make_tracker(self.params)
         self.rejected: Counter = Counter()

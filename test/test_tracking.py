@@ -1,0 +1,149 @@
+"""Tests of the obstacle memory: RViz semantics, expiry, body-frame placement, velocities."""
+
+import math
+import random
+
+from deepc_avoidance.adapters import MarkerUpdate, OdomSample
+from deepc_avoidance.tracking import ObstacleTracker
+import pytest
+
+
+def add(key: str, t_s: float, x_m: float, y_m: float = 0.0, radius_m: float = 5.0,
+        frame: str = 'world', lifetime_s: float = 0.0, yaw_rad: float = 0.0) -> MarkerUpdate:
+    """Build an ADD update of a circle."""
+    return MarkerUpdate(key, 'add', t_s, frame, x_m, y_m, yaw_rad, radius_m, radius_m,
+                        lifetime_s)
+
+
+def keys(tracker: ObstacleTracker, now_s: float):
+    """Return the keys of the tracked obstacles at now_s."""
+    return [o.key for o in tracker.obstacles(now_s)]
+
+
+def test_add_modify_delete_deleteall():
+    tracker = ObstacleTracker()
+    tracker.apply([add('s/1', 1.0, 10.0), add('s/2', 1.0, 20.0)], 1.0)
+    assert keys(tracker, 1.0) == ['s/1', 's/2']
+    tracker.apply([add('s/1', 1.5, 10.0, radius_m=8.0)], 1.5)     # MODIFY = ADD of a known id
+    assert tracker.obstacles(1.5)[0].a_m == 8.0
+    tracker.apply([MarkerUpdate('s/1', 'delete', 2.0, 'world')], 2.0)
+    assert keys(tracker, 2.0) == ['s/2']
+    tracker.apply([MarkerUpdate('s/9', 'delete', 2.0, 'world')], 2.0)   # unknown: no effect
+    assert keys(tracker, 2.0) == ['s/2']
+    # DELETEALL clears what came before it in the same message, not what follows.
+    tracker.apply([add('s/3', 2.5, 0.0), MarkerUpdate('', 'deleteall', 2.5, 'world'),
+                   add('s/4', 2.5, 5.0)], 2.5)
+    assert keys(tracker, 2.5) == ['s/4']
+
+
+def test_lifetime_expires_after_it_and_memory_keeps_lifetime_zero():
+    tracker = ObstacleTracker(obstacle_memory_s=60.0)
+    tracker.apply([add('s/short', 10.0, 0.0, lifetime_s=2.0), add('s/kept', 10.0, 50.0)], 10.0)
+    assert keys(tracker, 11.9) == ['s/kept', 's/short']
+    assert keys(tracker, 12.1) == ['s/kept']
+    assert keys(tracker, 69.9) == ['s/kept']
+    tracker.apply([add('s/kept', 69.9, 50.0)], 69.9)               # refresh restarts the memory
+    assert keys(tracker, 129.0) == ['s/kept']
+    assert keys(tracker, 130.0) == []
+    assert tracker.counters['expired'] == 2
+
+
+def test_body_frame_marker_uses_the_odometry_pose_nearest_its_stamp():
+    tracker = ObstacleTracker()
+    tracker.push_odom(OdomSample(1.0, 0.0, 0.0, 0.0, 2.0, 0.0))
+    tracker.push_odom(OdomSample(2.0, 100.0, 50.0, math.pi / 2, 0.0, 2.0))
+    # 20 m ahead, 5 m to port, stamped 1.9 s: nearest pose is the one at 2.0 s (heading north).
+    assert tracker.apply([add('s/1', 1.9, 20.0, 5.0, frame='body', yaw_rad=0.25)], 2.0) == []
+    obstacle = tracker.obstacles(2.0)[0]
+    assert (obstacle.x_m, obstacle.y_m) == (pytest.approx(95.0), pytest.approx(70.0))
+    assert obstacle.yaw_rad == pytest.approx(math.pi / 2 + 0.25)
+    # Stamped 1.1 s: the pose at 1.0 s.
+    tracker.apply([add('s/2', 1.1, 20.0, 5.0, frame='body')], 2.0)
+    other = [o for o in tracker.obstacles(2.0) if o.key == 's/2'][0]
+    assert (other.x_m, other.y_m) == (pytest.approx(20.0), pytest.approx(5.0))
+    # No odometry near the stamp, or none at all: rejected, not placed somewhere wrong.
+    assert tracker.apply([add('s/3', 30.0, 1.0, frame='body')], 30.0) == ['no_odom_at_stamp']
+    assert ObstacleTracker().apply([add('s/3', 1.0, 1.0, frame='body')], 1.0) == [
+        'no_odom_at_stamp']
+
+
+def test_first_sighting_has_zero_velocity_then_constant_velocity_is_recovered():
+    tracker = ObstacleTracker()
+    tracker.apply([add('s/1', 0.0 + 100.0, 10.0, 5.0)], 100.0)
+    assert (tracker.obstacles(100.0)[0].vx_mps, tracker.obstacles(100.0)[0].vy_mps) == (0.0, 0.0)
+    for k in range(1, 9):                     # 2 Hz sonar, target moving (1.0, -0.5) m/s
+        t = 100.0 + 0.5 * k
+        tracker.apply([add('s/1', t, 10.0 + 1.0 * 0.5 * k, 5.0 - 0.5 * 0.5 * k)], t)
+    obstacle = tracker.obstacles(104.0)[0]
+    assert obstacle.vx_mps == pytest.approx(1.0, abs=1e-9)
+    assert obstacle.vy_mps == pytest.approx(-0.5, abs=1e-9)
+    assert obstacle.x_m == pytest.approx(14.0)   # latest detection, not extrapolated
+
+
+def test_velocity_fit_is_robust_to_position_jitter():
+    rng = random.Random(3)
+    tracker = ObstacleTracker(velocity_window_s=5.0)
+    previous = None
+    worst_difference = 0.0
+    for k in range(40):                       # static rock, 0.3 m position noise, 2 Hz
+        t = 0.5 * k
+        x, y = 50.0 + rng.gauss(0.0, 0.3), rng.gauss(0.0, 0.3)
+        if previous is not None:
+            worst_difference = max(worst_difference, math.hypot(x - previous[0],
+                                                                y - previous[1]) / 0.5)
+        previous = (x, y)
+        tracker.apply([add('s/1', t, x, y)], t)
+    obstacle = tracker.obstacles(19.5)[0]
+    speed = math.hypot(obstacle.vx_mps, obstacle.vy_mps)
+    assert worst_difference > 1.0             # differencing two detections would be useless
+    assert speed < 0.25
+
+
+def test_speed_above_the_cap_is_rejected_as_a_jump():
+    tracker = ObstacleTracker(max_obstacle_speed_mps=15.0)
+    tracker.apply([add('s/1', 0.0, 0.0)], 0.0)
+    tracker.apply([add('s/1', 0.5, 1.0)], 0.5)
+    tracker.apply([add('s/1', 1.0, 300.0)], 1.0)   # the identity was reused 300 m away
+    obstacle = tracker.obstacles(1.0)[0]
+    assert obstacle.x_m == 300.0
+    assert (obstacle.vx_mps, obstacle.vy_mps) == (0.0, 0.0)
+    assert tracker.counters['velocity_jump'] == 1
+
+
+def test_duplicate_identities_in_one_message_last_wins_and_are_counted():
+    tracker = ObstacleTracker()
+    tracker.apply([add('s/1', 1.0, 10.0), add('s/1', 1.0, 30.0, radius_m=2.0)], 1.0)
+    (obstacle,) = tracker.obstacles(1.0)
+    assert (obstacle.x_m, obstacle.a_m) == (30.0, 2.0)
+    assert (obstacle.vx_mps, obstacle.vy_mps) == (0.0, 0.0)   # same stamp: not a velocity
+    assert tracker.counters['duplicate_id'] == 1
+
+
+def test_out_of_order_detection_is_rejected():
+    tracker = ObstacleTracker()
+    tracker.apply([add('s/1', 5.0, 10.0)], 5.0)
+    assert tracker.apply([add('s/1', 4.0, 99.0)], 5.1) == ['out_of_order']
+    assert tracker.obstacles(5.1)[0].x_m == 10.0
+
+
+def test_tuple_is_identical_while_nothing_changes():
+    tracker = ObstacleTracker()
+    tracker.apply([add('s/1', 1.0, 10.0), add('s/2', 1.0, 40.0)], 1.0)
+    first = tracker.obstacles(1.0)
+    assert tracker.obstacles(1.2) is first
+    tracker.apply([add('s/1', 1.0, 10.0)], 1.3)   # refresh with identical values
+    assert tracker.obstacles(1.3) is first
+    tracker.apply([add('s/1', 1.5, 10.0)], 1.5)   # same position later: velocity stays 0
+    assert tracker.obstacles(1.5) is first
+    tracker.apply([add('s/2', 2.0, 45.0)], 2.0)   # moved: a new tuple
+    assert tracker.obstacles(2.0) is not first
+
+
+def test_clear_forgets_obstacles_and_odometry():
+    tracker = ObstacleTracker()
+    tracker.push_odom(OdomSample(1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    tracker.apply([add('s/1', 1.0, 10.0)], 1.0)
+    tracker.clear()
+    assert tracker.obstacles(1.0) == ()
+    assert tracker.pose_at(1.0) is None
+    assert len(tracker) == 0
