@@ -39,16 +39,15 @@ class SonarDetection:
     """
     One obstacle report, with the fields of a ``MarkerUpdate``.
 
-    Fields:
-        key: identity ``'sonar/<id>'`` (marker ns/id).
-        ns, marker_id: marker namespace and id.
-        action: ``'add'``, ``'delete'`` or ``'deleteall'``.
-        stamp_s: time of the ping [s].
-        frame: ``'world'`` or ``'body'``.
-        x_m, y_m: centre in that frame [m].
-        yaw_rad: orientation of the obstacle's x (a) axis in that frame [rad].
-        a_m, b_m: semi-axes [m].
-        lifetime_s: marker lifetime [s] (0 = until deleted / forgotten).
+    :ivar key: identity ``'sonar/<id>'`` (marker ns/id).
+    :ivar ns, marker_id: marker namespace and id.
+    :ivar action: ``'add'``, ``'delete'`` or ``'deleteall'``.
+    :ivar stamp_s: time of the ping [s].
+    :ivar frame: ``'world'`` or ``'body'``.
+    :ivar x_m, y_m: centre in that frame [m].
+    :ivar yaw_rad: orientation of the obstacle's x (a) axis in that frame [rad].
+    :ivar a_m, b_m: semi-axes [m].
+    :ivar lifetime_s: marker lifetime [s] (0 = until deleted / forgotten).
     """
 
     key: str

@@ -42,12 +42,11 @@ class VehicleParams:
     """
     Parameters of the kinematic vehicle model.
 
-    Fields:
-        length_m: hull length L [m] (collision: hull as a circle of diameter L).
-        cruise_speed_mps: surge speed U through the water [m/s].
-        max_turn_rate_radps: turn-rate limit r_max of the autopilot [rad/s].
-        turn_time_constant_s: time constant tau of the yaw-rate response [s] (0 = instant).
-        heading_gain_per_s: heading feedback gain k_psi [1/s].
+    :ivar length_m: hull length L [m] (collision: hull as a circle of diameter L).
+    :ivar cruise_speed_mps: surge speed U through the water [m/s].
+    :ivar max_turn_rate_radps: turn-rate limit r_max of the autopilot [rad/s].
+    :ivar turn_time_constant_s: time constant tau of the yaw-rate response [s] (0 = instant).
+    :ivar heading_gain_per_s: heading feedback gain k_psi [1/s].
     """
 
     length_m: float = 5.8
@@ -77,12 +76,11 @@ class VehicleStateSim:
     """
     Full simulated state.
 
-    Fields:
-        x_m, y_m: position, world frame [m].
-        yaw_rad: heading psi [rad].
-        turn_rate_radps: actual yaw rate r [rad/s].
-        vx_mps, vy_mps: velocity over ground, world frame [m/s] (of the last step).
-        t_s: simulated time [s].
+    :ivar x_m, y_m: position, world frame [m].
+    :ivar yaw_rad: heading psi [rad].
+    :ivar turn_rate_radps: actual yaw rate r [rad/s].
+    :ivar vx_mps, vy_mps: velocity over ground, world frame [m/s] (of the last step).
+    :ivar t_s: simulated time [s].
     """
 
     x_m: float
