@@ -111,7 +111,7 @@ def guidance_params(scenario: Scenario, method: str,
 def session_params(scenario: Scenario, method: str, *, rate_hz: float = 10.0,
                    guidance_overrides: Optional[Mapping[str, Any]] = None,
                    session_overrides: Optional[Mapping[str, Any]] = None) -> SessionParams:
-    """Build the session parameters of a run (goal tolerance and heading gain from the scenario)."""
+    """Build the session parameters of a run (goal tolerance, heading gain from the scenario)."""
     params = SessionParams(guidance=guidance_params(scenario, method, guidance_overrides),
                            rate_hz=rate_hz, goal_tolerance_m=scenario.goal_tolerance,
                            heading_gain_per_s=scenario.vehicle.heading_gain)
