@@ -32,13 +32,13 @@ from __future__ import annotations
 import math
 from typing import Dict, Optional, Sequence, Tuple
 
-import numpy as np
-
 from deepc_avoidance.geometry import equations as eq
-from deepc_avoidance.geometry.fields import apf_field, zone_field
-from deepc_avoidance.geometry.zones import radial_distance, ZoneArrays, ZoneBuilder
+from deepc_avoidance.geometry.fields import apf_field, zone_field, zone_field_point
+from deepc_avoidance.geometry.zones import radial_distance, radial_distance_point
+from deepc_avoidance.geometry.zones import ZoneArrays, ZoneBuilder
 from deepc_avoidance.types import (BENCHMARK_METHODS, GuidanceOutput, GuidanceParams, Obstacle,
                                    SafetyZone, VehicleState)
+import numpy as np
 
 FD_STEP_M = 0.5
 """Half step [m] of the central difference for the turn rate along the motion."""
@@ -83,6 +83,7 @@ class Guidance:
         self._dirty = True
         self._sides: Dict[str, float] = {}
         self._goal: Optional[Tuple[float, float]] = None
+        self._goal_zone_cache: Tuple[Optional[tuple], Optional[str]] = (None, None)
         self.rebuilds = 0
         """How many times the zones were rebuilt (merging included)."""
 
@@ -215,78 +216,146 @@ class Guidance:
         return out
 
     def field(self, points: np.ndarray, goal_xy: Tuple[float, float]) -> np.ndarray:
-        """Return the unit gradient G at points (N, 2) [m], without side memory (for pictures, tests)."""
+        """Return the unit gradient G at points (N, 2) [m], with per-point sides (no memory)."""
         self._ensure_zones()
         pts = np.asarray(points, float).reshape(-1, 2)
         g, _, _, _ = self._evaluate(pts, np.asarray(goal_xy, float))
         return g
 
     def goal_in_zone(self, goal_xy: Tuple[float, float]) -> Optional[str]:
-        """Key of a safety zone that contains the goal, or None."""
+        """Return the key of a safety zone that contains the goal, or None."""
         self._ensure_zones()
-        if len(self._za) == 0:
-            return None
-        d = radial_distance(np.asarray(goal_xy, float).reshape(1, 2), self._za)[0]
-        i = int(np.argmin(d))
-        return self._zones[i].key if d[i] < 0.0 else None
+        cache_key = (float(goal_xy[0]), float(goal_xy[1]), self.rebuilds)
+        if self._goal_zone_cache[0] == cache_key:
+            return self._goal_zone_cache[1]
+        key = None
+        if len(self._za):
+            d = radial_distance(np.asarray(cache_key[:2], float).reshape(1, 2), self._za)[0]
+            i = int(np.argmin(d))
+            key = self._zones[i].key if d[i] < 0.0 else None
+        self._goal_zone_cache = (cache_key, key)
+        return key
 
-    def _update_sides(self, pos: np.ndarray, vel: np.ndarray, goal: np.ndarray,
-                      idx: Sequence[int]) -> Dict[int, float]:
-        """Apply the passing-side rule (module docstring) to zones idx; return index -> side."""
-        h = self._params.side_hysteresis_m
-        out: Dict[int, float] = {}
-        for i in idx:
-            key = self._zones[i].key
-            c = self._za.centre[i]
-            axis = eq.unit(goal - c)
-            e = float(eq.cross(axis, pos - c))
-            side = self._sides.get(key)
-            if side is None:
-                if abs(e) > 1e-6:
-                    side = 1.0 if e > 0.0 else -1.0
-                else:
-                    v_lat = float(eq.cross(axis, vel))
-                    side = -1.0 if v_lat < -1e-9 else 1.0
-            elif side * e < -h:
-                side = -side
-            self._sides[key] = side
-            out[i] = side
-        return out
+    def _update_side(self, i: int, px: float, py: float, vx: float, vy: float,
+                     goal: Tuple[float, float]) -> float:
+        """Apply the passing-side rule (module docstring) to zone i; return its side."""
+        key = self._zones[i].key
+        cx, cy = self._za.rows[i][0], self._za.rows[i][1]
+        ax, ay = goal[0] - cx, goal[1] - cy
+        n = math.hypot(ax, ay)
+        ax, ay = (ax / n, ay / n) if n > 1e-12 else (0.0, 0.0)
+        e = ax * (py - cy) - ay * (px - cx)
+        side = self._sides.get(key)
+        if side is None:
+            if abs(e) > 1e-6:
+                side = 1.0 if e > 0.0 else -1.0
+            else:
+                v_lat = ax * vy - ay * vx
+                side = -1.0 if v_lat < -1e-9 else 1.0
+        elif side * e < -self._params.side_hysteresis_m:
+            side = -side
+        self._sides[key] = side
+        return side
 
     def step(self, state: VehicleState, goal_xy: Tuple[float, float]) -> GuidanceOutput:
         """Compute G, the course and the reference turning rate r at the vehicle."""
         self._ensure_zones()
         p = self._params
-        goal = np.array([float(goal_xy[0]), float(goal_xy[1])])
+        goal = (float(goal_xy[0]), float(goal_xy[1]))
         if self._goal is None or math.hypot(goal[0] - self._goal[0],
                                             goal[1] - self._goal[1]) > GOAL_MOVED_M:
             self._sides.clear()
-            self._goal = (float(goal[0]), float(goal[1]))
-        pos = np.array([state.x_m, state.y_m])
-        vel = np.array([state.vx_mps, state.vy_mps])
-        dist_goal = float(np.hypot(*(goal - pos)))
+            self._goal = goal
+        px, py = float(state.x_m), float(state.y_m)
+        vx, vy = float(state.vx_mps), float(state.vy_mps)
+        dist_goal = math.hypot(goal[0] - px, goal[1] - py)
         goal_zone = self.goal_in_zone((goal[0], goal[1])) is not None
         if dist_goal < 1e-9:
             return GuidanceOutput((math.cos(state.yaw_rad), math.sin(state.yaw_rad)),
                                   state.yaw_rad, 0.0, 0.0, 0, False, goal_zone, None, 0.0)
-        speed = float(np.hypot(*vel))
-        v_hat = vel / speed if speed > 1e-6 else np.zeros(2)
-        pts = np.vstack([pos, pos + FD_STEP_M * v_hat, pos - FD_STEP_M * v_hat])
-        side_of: Dict[int, float] = {}
-        if len(self._za):
-            # The zones used (nearest two) at the vehicle and at both difference points.
-            d3 = radial_distance(pts, self._za)
-            used = np.unique(np.argsort(d3, axis=1)[:, :2])
-            side_of = self._update_sides(pos, vel, goal, [int(i) for i in used])
-        g, sector, m, dm = self._evaluate(pts, goal, side_of=side_of)
-        course = math.atan2(g[0, 1], g[0, 0])
+        sides: Dict[int, float] = {}
+
+        def side(i: int) -> float:
+            if i not in sides:
+                sides[i] = self._update_side(i, px, py, vx, vy, goal)
+            return sides[i]
+
+        pair = self._nearest_two(px, py) if self._za.rows else None
+        gx, gy, sector, m, d_m = self._evaluate_point(px, py, goal, side, pair)
+        speed = math.hypot(vx, vy)
+        r_raw = 0.0
         if speed > 1e-6:
-            # psi(x + delta v^) - psi(x - delta v^), wrapped: the angle from G_minus to G_plus.
-            dpsi = math.atan2(float(eq.cross(g[2], g[1])), float(np.dot(g[2], g[1])))
-            r_raw = dpsi / (2.0 * FD_STEP_M) * speed
-        else:
-            r_raw = 0.0
+            # The course along the gradient line through the vehicle: psi(x +- delta G), with
+            # the vehicle's two zones (the d_line blend is continuous, so this is exact enough).
+            h = FD_STEP_M
+            ax, ay, _, _, _ = self._evaluate_point(px + h * gx, py + h * gy, goal, side, pair)
+            bx, by, _, _, _ = self._evaluate_point(px - h * gx, py - h * gy, goal, side, pair)
+            dpsi = math.atan2(bx * ay - by * ax, bx * ax + by * ay)
+            r_raw = dpsi / (2.0 * h) * speed
         r = min(max(r_raw, -p.max_turn_rate_radps), p.max_turn_rate_radps)
-        active = self._zones[int(m[0])].key if m[0] >= 0 else None
-        return GuidanceOutput((float(g[0, 0]), float(g[0, 1])), course, float(r), float(r_raw),
-                              int(sector[0]), bool(dm[0] < 0.0), goal_zone, active, dist_goal)
+        active = self._zones[m].key if m >= 0 else None
+        return GuidanceOutput((gx, gy), math.atan2(gy, gx), float(r), float(r_raw), sector,
+                              d_m < 0.0, goal_zone, active, dist_goal)
+
+    def _nearest_two(self, px: float, py: float) -> Tuple[int, float, int, float]:
+        """Nearest and second nearest zone (index, radial distance [m]); -1 when absent."""
+        rows = self._za.rows
+        if len(rows) > 24:
+            d = radial_distance(np.array([[px, py]]), self._za)[0]
+            two = np.argpartition(d, 1)[:2]
+            i, j = (int(two[0]), int(two[1])) if d[two[0]] <= d[two[1]] else (
+                int(two[1]), int(two[0]))
+            return i, float(d[i]), j, float(d[j])
+        best = (-1, math.inf, -1, math.inf)
+        for k, row in enumerate(rows):
+            dk = radial_distance_point(px, py, row)
+            if dk < best[1]:
+                best = (k, dk, best[0], best[1])
+            elif dk < best[3]:
+                best = (best[0], best[1], k, dk)
+        return best
+
+    def _evaluate_point(self, px: float, py: float, goal: Tuple[float, float], side,
+                        pair: Optional[Tuple[int, float, int, float]] = None):
+        """Scalar twin of ``_evaluate`` for one point; side(i) gives zone i's passing side.
+
+        ``pair`` fixes the zones m and n (their distances are recomputed at this point).
+        Returns (G_x, G_y, sector, nearest zone index, distance to it [m]).
+        """
+        p = self._params
+        gx, gy = goal
+        if not self._za.rows:
+            n = math.hypot(gx - px, gy - py)
+            return (gx - px) / n, (gy - py) / n, 0, -1, math.inf
+        if pair is None:
+            m, d_m, nn, d_n = self._nearest_two(px, py)
+        else:
+            m, nn = pair[0], pair[2]
+            d_m = radial_distance_point(px, py, self._za.rows[m])
+            d_n = radial_distance_point(px, py, self._za.rows[nn]) if nn >= 0 else math.inf
+        if p.method == 'apf':
+            g = apf_field(np.array([[px, py]]), np.array(goal), self._za, p.apf_influence_m)[0]
+            row = self._za.rows[m]
+            sector = zone_field_point('dipole', px, py, gx, gy, *row, 1.0, 0.0)[2]
+            return float(g[0]), float(g[1]), sector, m, d_m
+        inside_dir = None
+        if d_m < 0.0 and self._za.merged[m]:
+            esc = self._merged_escape(np.array([[px, py]]), np.array([m]), np.array([d_m]),
+                                      np.array(goal), None)
+            inside_dir = (float(esc[0, 0]), float(esc[0, 1]))
+        ax, ay, sector = zone_field_point(p.method, px, py, gx, gy, *self._za.rows[m],
+                                          -side(m), p.ring_width_m, inside_dir)
+        if nn < 0:
+            return ax, ay, sector, m, d_m
+        bx, by, _ = zone_field_point(p.method, px, py, gx, gy, *self._za.rows[nn], -side(nn),
+                                     p.ring_width_m)
+        row_m, row_n = self._za.rows[m], self._za.rows[nn]
+        d_mn = math.hypot(row_m[0] - row_n[0], row_m[1] - row_n[1])
+        dl = eq.d_line(max(d_m, 0.0), max(d_n, 0.0), d_mn)                 # eq. (15)
+        dlm = p.d_line_max_m
+        alpha = min(max(0.5 * (1.0 + dl / dlm), 0.0), 1.0) if dlm > 0 else float(dl >= 0.0)
+        wx, wy = alpha * ax + (1.0 - alpha) * bx, alpha * ay + (1.0 - alpha) * by   # eq. (16)
+        n = math.hypot(wx, wy)
+        if n > 1e-9:
+            return wx / n, wy / n, sector, m, d_m
+        return ax, ay, sector, m, d_m

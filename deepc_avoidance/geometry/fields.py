@@ -32,12 +32,13 @@ repulsion eta (1/d - 1/rho_0) / d^2 along the outward distance gradient, eta = r
 
 from __future__ import annotations
 
+import math
 from typing import Optional, Tuple
 
-import numpy as np
-
 from deepc_avoidance.geometry import equations as eq
+from deepc_avoidance.geometry.equations import EPS
 from deepc_avoidance.geometry.zones import radial_distance, ZoneArrays
+import numpy as np
 
 MIN_INNER_RING_FRACTION = 0.2
 """The inner ring of ``geometric`` never reaches further in than 20 % of the zone radius."""
@@ -120,3 +121,97 @@ def apf_field(points: np.ndarray, goal: np.ndarray, za: ZoneArrays,
     force = attract + np.sum(mag[..., None] * outward, axis=1)
     g = eq.unit(force)
     return np.where(np.linalg.norm(g, axis=-1, keepdims=True) > 0.5, g, attract)
+
+
+def zone_field_point(method: str, px: float, py: float, gx: float, gy: float, cx: float,
+                     cy: float, a: float, b: float, cos_t: float, sin_t: float,
+                     circulation: float, ring_width_m: float,
+                     inside_dir: Optional[Tuple[float, float]] = None
+                     ) -> Tuple[float, float, int]:
+    """Evaluate ``zone_field`` for one point with scalar arithmetic (the guidance hot path).
+
+    Numpy's per-call overhead dominates for a single vehicle position, so the guidance step
+    uses this scalar twin of ``zone_field``; the test suite checks that both agree to
+    rounding everywhere. Arguments as in ``zone_field``, for one zone (cos_t, sin_t =
+    cos/sin of theta_ellipse). Returns (G_x, G_y, sector).
+    """
+    tx, ty = px - cx, py - cy                                     # eq. (10)
+    ux = (cos_t * tx + sin_t * ty) / a                            # eqs. (11)-(12)
+    uy = (-sin_t * tx + cos_t * ty) / b
+    tx, ty = gx - cx, gy - cy
+    vx = (cos_t * tx + sin_t * ty) / a
+    vy = (-sin_t * tx + cos_t * ty) / b
+    rho = math.hypot(ux, uy)
+    dx, dy = vx - ux, vy - uy
+    if math.hypot(vx, vy) < 1.0:
+        blocked = True
+    elif rho > 1.0:
+        t = min(max(-(ux * dx + uy * dy) / max(dx * dx + dy * dy, EPS), 0.0), 1.0)
+        cl_x, cl_y = ux + t * dx, uy + t * dy
+        blocked = cl_x * cl_x + cl_y * cl_y < 1.0
+    else:
+        blocked = dx * ux + dy * uy < 0.0
+    sector = 3 if rho < 1.0 else (1 if blocked else 2)
+
+    if method == 'dipole':
+        q = 1.0 / (1.0 + math.hypot(vx, vy))                      # eq. (1), R = 1
+        if rho < 1e-9:
+            wx, wy = _unit2(dx, dy)
+        else:
+            ro2 = max(ux * ux + uy * uy, EPS)
+            rg2 = max(dx * dx + dy * dy, EPS)
+            wx = q * ux / ro2 + dx / rg2
+            wy = q * uy / ro2 + dy / rg2
+        return _back(wx, wy, a, b, cos_t, sin_t) + (sector,)
+
+    if rho > 1e-9:
+        rx, ry = ux / rho, uy / rho                               # eq. (2)
+    else:
+        nvx, nvy = _unit2(vx, vy)
+        rx, ry = (circulation * nvy, -circulation * nvx) if (nvx or nvy) else (1.0, 0.0)
+    if inside_dir is not None:
+        kx = (cos_t * inside_dir[0] + sin_t * inside_dir[1]) / a
+        ky = (-sin_t * inside_dir[0] + cos_t * inside_dir[1]) / b
+        kx, ky = _unit2(kx, ky)
+        if kx or ky:
+            rx, ry = kx, ky
+    if blocked:                                                    # eq. (3)
+        beta = math.asin(min(1.0 / max(rho, EPS), 1.0))
+        cx_, cy_ = _unit2(-ux, -uy)
+        cb, sb = math.cos(-circulation * beta), math.sin(-circulation * beta)
+        ox, oy = cb * cx_ - sb * cy_, sb * cx_ + cb * cy_
+    else:                                                          # eq. (4)
+        ox, oy = _unit2(dx, dy)
+    width_t = ring_width_m / b
+    if method == 'geometric_2005':
+        if rho < 1.0:
+            alpha = 0.0
+        elif width_t > 1e-12:
+            alpha = min(max((rho - 1.0) / width_t, 0.0), 1.0)    # eq. (5)
+        else:
+            alpha = 1.0
+    elif method == 'geometric':
+        r_in = max(1.0 - width_t, MIN_INNER_RING_FRACTION)
+        alpha = min(max((rho - r_in) / (1.0 - r_in), 0.0), 1.0)  # eq. (5), inside
+    else:
+        raise ValueError(f'unknown method {method!r}')
+    wx = alpha * ox + (1.0 - alpha) * rx
+    wy = alpha * oy + (1.0 - alpha) * ry
+    n = math.hypot(wx, wy)
+    if n > 1e-9:
+        wx, wy = wx / n, wy / n
+    else:
+        wx, wy = ox, oy
+    return _back(wx, wy, a, b, cos_t, sin_t) + (sector,)
+
+
+def _unit2(x: float, y: float) -> Tuple[float, float]:
+    n = math.hypot(x, y)
+    return (x / n, y / n) if n > EPS else (0.0, 0.0)
+
+
+def _back(wx: float, wy: float, a: float, b: float, cos_t: float,
+          sin_t: float) -> Tuple[float, float]:
+    """Eqs. (13)-(14) for one direction, normalised."""
+    sx, sy = a * wx, b * wy
+    return _unit2(cos_t * sx - sin_t * sy, sin_t * sx + cos_t * sy)

@@ -29,13 +29,13 @@ Pipeline, run when the obstacle set, the current or the parameters change (not e
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from typing import Dict, List, Optional, Sequence, Tuple
-
-import numpy as np
 
 from deepc_avoidance.geometry import equations as eq
 from deepc_avoidance.geometry.ellipse_fit import min_enclosing_ellipse
 from deepc_avoidance.types import GuidanceParams, Obstacle, SafetyZone
+import numpy as np
 
 MAX_V_REL = 5.0
 """Cap of v_rel (eq. 8): a resulting speed of more than 5 cruise speeds stretches no further."""
@@ -45,7 +45,7 @@ OVERLAP_SAMPLES = 48
 
 
 def _canonical(a: float, b: float, theta: float) -> Tuple[float, float, float]:
-    """Order semi-axes so that a >= b, with theta the orientation of a, wrapped to (-pi/2, pi/2]."""
+    """Order semi-axes so that a >= b; theta = orientation of a, wrapped to (-pi/2, pi/2]."""
     if b > a:
         a, b, theta = b, a, theta + 0.5 * np.pi
     theta = float(np.arctan2(np.sin(2 * theta), np.cos(2 * theta)) / 2.0)
@@ -226,6 +226,8 @@ class ZoneArrays:
     b: np.ndarray        # (Z,) [m]
     theta: np.ndarray    # (Z,) [rad]
     merged: np.ndarray   # (Z,) bool
+    rows: Tuple[Tuple[float, float, float, float, float, float], ...]
+    """Per zone (cx, cy, a, b, cos theta, sin theta) as floats, for the scalar hot path."""
 
     @staticmethod
     def of(zones: Sequence[SafetyZone]) -> 'ZoneArrays':
@@ -235,11 +237,25 @@ class ZoneArrays:
             a=np.array([z.a_m for z in zones], float),
             b=np.array([z.b_m for z in zones], float),
             theta=np.array([z.theta_rad for z in zones], float),
-            merged=np.array([z.merged for z in zones], bool))
+            merged=np.array([z.merged for z in zones], bool),
+            rows=tuple((z.cx_m, z.cy_m, z.a_m, z.b_m, float(np.cos(z.theta_rad)),
+                        float(np.sin(z.theta_rad))) for z in zones))
 
     def __len__(self) -> int:
         """Return the number of zones."""
         return len(self.a)
+
+
+def radial_distance_point(px: float, py: float, row) -> float:
+    """Scalar ``radial_distance`` of one point to one zone row (cx, cy, a, b, cos, sin)."""
+    cx, cy, a, b, c, s = row
+    tx, ty = px - cx, py - cy
+    ux = (c * tx + s * ty) / a
+    uy = (-s * tx + c * ty) / b
+    rho = math.hypot(ux, uy)
+    if rho <= 1e-12:
+        return -min(a, b)
+    return math.hypot(tx, ty) * (1.0 - 1.0 / rho)
 
 
 def radial_distance(points: np.ndarray, za: ZoneArrays,
