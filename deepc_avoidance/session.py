@@ -275,8 +275,13 @@ class GuidanceSession:
         if not self._clock_ok(now_s) or self._future(sample.stamp_s, now_s):
             return False
         if self.odom is not None and sample.stamp_s < self.odom.stamp_s:
-            if sample.stamp_s < self.odom.stamp_s - self.params.time_jump_s:
+            fresh = now_s - sample.stamp_s <= self.params.odom_timeout_s
+            if sample.stamp_s < self.odom.stamp_s - self.params.time_jump_s and fresh:
+                # Fresh on the caller's clock yet far behind the latest: the source restarted.
                 self.time_jump()
+            elif sample.stamp_s < self.odom.stamp_s - self.params.time_jump_s:
+                self.reject('stamp_too_old', now_s)
+                return False
             else:
                 self.reject('out_of_order', now_s)
                 self.tracker.push_odom(sample)

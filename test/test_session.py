@@ -135,12 +135,16 @@ def test_time_jump_backwards_clears_memory_and_carries_on():
     s.push_odom(OdomSample(3.0, 0.0, 1.0, 0.0, 2.0, 0.0), 3.0)
     result = s.tick(3.0)
     assert result.state == 'ok' and result.output.active_zone is None   # rock forgotten
-    # An odometry stamp going back by more than time_jump_s is a jump as well.
+    # A fresh odometry stamp going back by more than time_jump_s: the source restarted.
     s.push_markers([rock(3.0)], 3.0)
-    s.push_odom(OdomSample(1.0, 0.0, 1.0, 0.0, 2.0, 0.0), 3.1)
+    s.push_odom(OdomSample(3.9, 0.0, 1.0, 0.0, 2.0, 0.0), 3.0)
+    s.push_odom(OdomSample(2.6, 0.0, 1.0, 0.0, 2.0, 0.0), 3.1)
     assert s.counters['time_jump'] == 2
     assert s.tracker.obstacles(3.1) == ()
-    assert s.odom.stamp_s == 1.0 and s.tick(3.1).state == 'stale_odom'
+    assert s.odom.stamp_s == 2.6 and s.tick(3.1).state == 'ok'
+    # A stale one (old on the caller's clock too) is only a late message: rejected.
+    assert not s.push_odom(OdomSample(0.5, 0.0, 1.0, 0.0, 2.0, 0.0), 3.2)
+    assert s.rejected['stamp_too_old'] == 1 and s.counters['time_jump'] == 2
     assert s.diagnostics(3.1)[2]['time jumps'] == '2'
 
 

@@ -1,0 +1,370 @@
+"""
+guidance_node: the reactive obstacle avoidance of the paper as a ROS 2 node.
+
+A thin shell around ``GuidanceSession``: subscriptions feed messages into the session, a timer at
+``rate_hz`` runs ``session.tick`` on the node clock (sim time with ``use_sim_time``) and publishes
+the setpoints, the markers and the diagnostics. Topics, QoS and parameters are those of
+INTERFACE.md; names are relative (namespaces and remapping work) except ``/diagnostics``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, Dict, List, Optional, Tuple
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+import rclpy
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterException)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64
+from visualization_msgs.msg import MarkerArray
+
+from . import messages
+from ..session import GuidanceSession, SessionParams
+from ..types import GuidanceParams, METHODS
+
+# name: (default, description, unit, (min, max) or None)
+PARAMETERS: Dict[str, Tuple[Any, str, str, Optional[Tuple[float, float]]]] = {
+    'rate_hz': (10.0, 'fixed guidance rate', 'Hz', (0.1, 100.0)),
+    'method': ('geometric', 'guidance method: ' + ', '.join(METHODS), '', None),
+    'vehicle_length': (5.8, 'vehicle length L', 'm', (0.1, 500.0)),
+    'safety_factor': (2.0, 'n: safety zone = obstacle enlarged by n * vehicle_length (par. 2.1)',
+                      '', (0.0, 20.0)),
+    'cruise_speed': (2.0, 'cruise speed v_cruise for v_rel (eq. 8) and cmd_vel linear.x', 'm/s',
+                     (0.01, 50.0)),
+    'max_turn_rate': (0.1, 'saturation of guidance/turn_rate and guidance/cmd_vel', 'rad/s',
+                      (0.001, 5.0)),
+    'heading_gain': (0.5, 'heading feedback gain of guidance/cmd_vel', '1/s', (0.0, 20.0)),
+    'goal_tolerance': (5.0, 'goal reached within this distance', 'm', (0.01, 10000.0)),
+    'odom_timeout': (1.0, 'odometry older than this on the node clock = no setpoints', 's',
+                     (0.01, 3600.0)),
+    'obstacle_memory': (60.0, 'obstacles (lifetime 0) not refreshed for this long are forgotten',
+                        's', (0.1, 86400.0)),
+    'world_frame': ('map', 'world frame id (ENU)', '', None),
+    'base_frame': ('base_link', 'body frame id (x forward, y left)', '', None),
+    'design_turn_rate': (0.1, 'turn rate the geometric zones are shaped for: boundary curvature '
+                         'radius >= cruise_speed / min(design_turn_rate, max_turn_rate)',
+                         'rad/s', (0.001, 5.0)),
+    'ring_width': (5.8, 'width of the blending ring (outside the zone for geometric_2005, '
+                   'inside for geometric)', 'm', (0.0, 1000.0)),
+    'd_line_max': (10.0, 'half width of the switching band between two zones (eq. 16)', 'm',
+                   (0.0, 1000.0)),
+    'side_hysteresis': (5.8, 'lateral distance beyond the symmetry axis before the passing side '
+                        'of a zone may change', 'm', (0.0, 1000.0)),
+    'polygon_vertices': (16, 'vertices of the polygon circumscribing each zone before merging '
+                         '(eqs. 18-19), a multiple of 4', '', (4, 256)),
+    'max_markers': (5000, 'markers used per MarkerArray; the rest are counted and dropped', '',
+                    (1, 1000000)),
+    'future_stamp_tolerance': (1.0, 'stamps further ahead of the node clock are rejected', 's',
+                               (0.0, 3600.0)),
+    'velocity_window': (5.0, 'window of the obstacle velocity least-squares fit', 's',
+                        (0.1, 600.0)),
+    'max_obstacle_speed': (15.0, 'obstacle velocity fits above this are rejected as jumps',
+                           'm/s', (0.1, 100.0)),
+    'markers_rate_hz': (2.0, 'publication rate of guidance/markers (0 = off)', 'Hz',
+                        (0.0, 100.0)),
+    'diagnostics_period': (1.0, 'period of /diagnostics (also published on state changes)', 's',
+                           (0.1, 60.0)),
+}
+
+
+class ConfigError(Exception):
+    """A parameter set the node cannot start with (one-line message)."""
+
+
+def _descriptor(name: str, default: Any, description: str, unit: str,
+                bounds: Optional[Tuple[float, float]]) -> ParameterDescriptor:
+    text = f'{description} [{unit}]' if unit else description
+    descriptor = ParameterDescriptor(name=name, description=text)
+    if isinstance(default, bool):
+        descriptor.type = ParameterType.PARAMETER_BOOL
+    elif isinstance(default, int):
+        descriptor.type = ParameterType.PARAMETER_INTEGER
+        if bounds is not None:
+            step = 4 if name == 'polygon_vertices' else 1
+            descriptor.integer_range = [IntegerRange(from_value=int(bounds[0]),
+                                                     to_value=int(bounds[1]), step=step)]
+    elif isinstance(default, float):
+        descriptor.type = ParameterType.PARAMETER_DOUBLE
+        if bounds is not None:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(bounds[0]), to_value=float(bounds[1]), step=0.0)]
+    else:
+        descriptor.type = ParameterType.PARAMETER_STRING
+        if name == 'method':
+            descriptor.additional_constraints = 'one of: ' + ', '.join(METHODS)
+    return descriptor
+
+
+def session_params(values: Dict[str, Any]) -> SessionParams:
+    """Build the session parameters from the node's parameter values (by name)."""
+    guidance = GuidanceParams(
+        method=str(values['method']),
+        vehicle_length_m=float(values['vehicle_length']),
+        safety_factor=float(values['safety_factor']),
+        cruise_speed_mps=float(values['cruise_speed']),
+        max_turn_rate_radps=float(values['max_turn_rate']),
+        design_turn_rate_radps=float(values['design_turn_rate']),
+        ring_width_m=float(values['ring_width']),
+        d_line_max_m=float(values['d_line_max']),
+        side_hysteresis_m=float(values['side_hysteresis']),
+        polygon_vertices=int(values['polygon_vertices']),
+    )
+    return SessionParams(
+        guidance=guidance,
+        rate_hz=float(values['rate_hz']),
+        odom_timeout_s=float(values['odom_timeout']),
+        obstacle_memory_s=float(values['obstacle_memory']),
+        goal_tolerance_m=float(values['goal_tolerance']),
+        world_frame=str(values['world_frame']),
+        base_frame=str(values['base_frame']),
+        heading_gain_per_s=float(values['heading_gain']),
+        max_markers=int(values['max_markers']),
+        max_future_s=float(values['future_stamp_tolerance']),
+        velocity_window_s=float(values['velocity_window']),
+        max_obstacle_speed_mps=float(values['max_obstacle_speed']),
+    )
+
+
+class GuidanceNode(Node):
+    """The guidance node: subscriptions -> GuidanceSession -> fixed-rate setpoints."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """
+        Declare the parameters, build the session, the subscriptions, publishers and timers.
+
+        :raises ConfigError: when the start parameters are invalid.
+        """
+        super().__init__('guidance_node', **kwargs)
+        for name, (default, description, unit, bounds) in PARAMETERS.items():
+            try:
+                self.declare_parameter(name, default,
+                                       _descriptor(name, default, description, unit, bounds))
+            except (InvalidParameterTypeException, InvalidParameterValueException,
+                    ParameterException) as exc:
+                raise ConfigError(f'parameter {name}: {_one_line(exc)}') from None
+        values = self._values()
+        params = session_params(values)
+        problems = params.problems(METHODS)
+        if problems:
+            raise ConfigError('invalid parameters: ' + '; '.join(problems))
+        self.session = GuidanceSession(params, clock=time.perf_counter)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._post_set_parameters)
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(Odometry, 'odom', self._on_odom, qos_profile_sensor_data)
+        self.create_subscription(MarkerArray, 'obstacles', self._on_obstacles,
+                                 qos_profile_sensor_data)
+        self.create_subscription(TwistStamped, 'current', self._on_current,
+                                 qos_profile_sensor_data)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, reliable)
+        self.pub_course = self.create_publisher(Float64, 'guidance/course', reliable)
+        self.pub_turn_rate = self.create_publisher(Float64, 'guidance/turn_rate', reliable)
+        self.pub_gradient = self.create_publisher(Vector3Stamped, 'guidance/gradient', reliable)
+        self.pub_cmd_vel = self.create_publisher(TwistStamped, 'guidance/cmd_vel', reliable)
+        self.pub_markers = self.create_publisher(MarkerArray, 'guidance/markers', reliable)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
+
+        self._last_state = ''
+        self._last_markers_s: Optional[float] = None
+        self._rejected_total = 0
+        self._timer = self.create_timer(1.0 / params.rate_hz, self._on_timer)
+        self._diag_timer = self.create_timer(float(values['diagnostics_period']),
+                                             self._publish_diagnostics)
+        self.get_logger().info(
+            f'guidance_node: method {params.guidance.method}, {params.rate_hz:g} Hz, frames '
+            f'{params.world_frame}/{params.base_frame}')
+
+    # -- parameters -------------------------------------------------------------------------
+
+    def _values(self, overrides: Optional[List[Parameter]] = None) -> Dict[str, Any]:
+        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        for parameter in overrides or ():
+            if parameter.name in values:
+                values[parameter.name] = parameter.value
+        return values
+
+    def _on_set_parameters(self, parameters: List[Parameter]) -> SetParametersResult:
+        """Refuse a parameter update that breaks a rule (the old values are kept)."""
+        try:
+            candidate = session_params(self._values(parameters))
+        except (TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=_one_line(exc))
+        problems = candidate.problems(METHODS)
+        if problems:
+            return SetParametersResult(successful=False, reason='; '.join(problems))
+        return SetParametersResult(successful=True)
+
+    def _post_set_parameters(self, parameters: List[Parameter]) -> None:
+        """Apply accepted updates: they take effect on the next step."""
+        names = {p.name for p in parameters}
+        if not names & set(PARAMETERS):
+            return
+        values = self._values()
+        old_rate = self.session.params.rate_hz
+        self.session.set_params(session_params(values))
+        if 'rate_hz' in names and float(values['rate_hz']) != old_rate:
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / float(values['rate_hz']), self._on_timer)
+        if 'diagnostics_period' in names:
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = self.create_timer(float(values['diagnostics_period']),
+                                                 self._publish_diagnostics)
+        self.get_logger().info('parameters updated: ' + ', '.join(sorted(names)))
+
+    # -- inputs -----------------------------------------------------------------------------
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _after_input(self, what: str) -> None:
+        total = sum(self.session.rejected.values())
+        if total != self._rejected_total:
+            self._rejected_total = total
+            reasons = ', '.join(f'{k} {v}' for k, v in sorted(self.session.rejected.items()))
+            self.get_logger().warn(f'rejected input ({what}); totals: {reasons}',
+                                   throttle_duration_sec=5.0)
+
+    def _on_odom(self, msg: Odometry) -> None:
+        self.session.on_odom(msg, self._now_s())
+        self._after_input('odom')
+
+    def _on_obstacles(self, msg: MarkerArray) -> None:
+        self.session.on_obstacles(msg, self._now_s())
+        self._after_input('obstacles')
+
+    def _on_current(self, msg: TwistStamped) -> None:
+        self.session.on_current(msg, self._now_s())
+        self._after_input('current')
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        accepted = self.session.on_goal(msg, self._now_s())
+        self._after_input('goal_pose')
+        if accepted and self.session.goal is not None:
+            self.get_logger().info(
+                f'goal ({self.session.goal.x_m:.1f}, {self.session.goal.y_m:.1f})',
+                throttle_duration_sec=2.0)
+
+    # -- the fixed-rate step ----------------------------------------------------------------
+
+    def _on_timer(self) -> None:
+        now_s = self._now_s()
+        result = self.session.tick(now_s)
+        if result.state != self._last_state:
+            self._log_state(result.state)
+            self._last_state = result.state
+            self._publish_diagnostics()
+        out = result.output
+        odom = self.session.odom
+        if out is None or odom is None or result.odom_stamp_s is None:
+            return
+        p = self.session.params
+        stamp = messages.time_from_s(result.odom_stamp_s)
+        course = messages.float64(out.course_rad)
+        turn_rate = messages.float64(out.turn_rate_radps)
+        gradient = messages.gradient_msg(out, stamp, p.world_frame)
+        cmd_vel = messages.cmd_vel_msg(out, odom.yaw_rad, stamp, p.base_frame,
+                                       p.guidance.cruise_speed_mps, p.heading_gain_per_s,
+                                       p.guidance.max_turn_rate_radps)
+        if course is None or turn_rate is None or gradient is None or cmd_vel is None:
+            self.get_logger().error('non-finite setpoint suppressed', throttle_duration_sec=5.0)
+            return
+        self.pub_course.publish(course)
+        self.pub_turn_rate.publish(turn_rate)
+        self.pub_gradient.publish(gradient)
+        self.pub_cmd_vel.publish(cmd_vel)
+        self._publish_markers(now_s, (odom.x_m, odom.y_m), out.gradient_xy)
+
+    def _publish_markers(self, now_s: float, vehicle_xy: Tuple[float, float],
+                         gradient_xy: Tuple[float, float]) -> None:
+        rate = float(self.get_parameter('markers_rate_hz').value)
+        if rate <= 0.0:
+            return
+        if self._last_markers_s is not None and 0.0 <= now_s - self._last_markers_s < 1.0 / rate:
+            return
+        self._last_markers_s = now_s
+        p = self.session.params
+        goal = self.session.goal
+        self.pub_markers.publish(messages.zone_markers(
+            self.session.zones, method=p.guidance.method, ring_width_m=p.guidance.ring_width_m,
+            stamp=messages.time_from_s(now_s), world_frame=p.world_frame, vehicle_xy=vehicle_xy,
+            gradient_xy=gradient_xy, goal_xy=(goal.x_m, goal.y_m) if goal else None,
+            goal_tolerance_m=p.goal_tolerance_m))
+
+    def _log_state(self, state: str) -> None:
+        logger = self.get_logger()
+        if state in ('no_odom', 'stale_odom', 'error'):
+            logger.error(f'no setpoints: {state}', throttle_duration_sec=2.0)
+        else:
+            logger.info(f'state: {state}', throttle_duration_sec=1.0)
+
+    def _publish_diagnostics(self) -> None:
+        now_s = self._now_s()
+        level, message, values = self.session.diagnostics(now_s)
+        self.pub_diagnostics.publish(messages.diagnostic_array(
+            level, message, values, messages.time_from_s(now_s),
+            name=f'{self.get_name()}: guidance', hardware_id=self.get_fully_qualified_name()))
+
+
+def _one_line(exc: BaseException) -> str:
+    text = ' '.join(str(exc).split())
+    return text or type(exc).__name__
+
+
+USAGE = """usage: guidance_node [-h] [--ros-args -p NAME:=VALUE ... --params-file FILE ...]
+
+Reactive obstacle avoidance for AUVs (geometric gradient lines, DeepC 2005).
+Subscribes odom, obstacles, current, goal_pose; publishes guidance/course, guidance/turn_rate,
+guidance/gradient, guidance/cmd_vel, guidance/markers and /diagnostics at rate_hz.
+
+parameters (ROS parameters, --ros-args -p NAME:=VALUE):
+"""
+
+
+def usage() -> str:
+    """Return the --help text: the usage line and every parameter with default and unit."""
+    lines = [USAGE]
+    for name, (default, description, unit, bounds) in PARAMETERS.items():
+        limits = f' [{bounds[0]:g} .. {bounds[1]:g}]' if bounds else ''
+        unit_text = f' {unit}' if unit else ''
+        lines.append(f'  {name} (default {default!r}{unit_text}){limits}: {description}')
+    return '\n'.join(lines)
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Run guidance_node until shutdown; return the exit code."""
+    argv = list(sys.argv if args is None else args)
+    user_args = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
+    if '-h' in user_args or '--help' in user_args:
+        print(usage())
+        return 0
+    rclpy.init(args=args)
+    node: Optional[GuidanceNode] = None
+    code = 0
+    try:
+        node = GuidanceNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as exc:
+        print(f'guidance_node: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,233 @@
+"""
+Message builders of guidance_node: setpoints, cmd_vel, RViz/Foxglove markers, diagnostics.
+
+Pure functions from plain values (``GuidanceOutput``, ``SafetyZone``) to ROS message objects.
+Every builder refuses to put a non-finite number into a message: the setpoint builders return
+None instead, the marker builders skip the offending marker.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Dict, Iterable, List, Optional, Sequence, Tuple
+
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, TwistStamped, Vector3Stamped
+from std_msgs.msg import ColorRGBA, Float64
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ..session import cmd_vel_turn_rate
+from ..types import GuidanceOutput, SafetyZone
+
+ELLIPSE_POINTS = 48
+"""Vertices of a drawn ellipse (LINE_STRIP, closed)."""
+
+MAX_DRAWN_ZONES = 300
+"""Zones drawn per MarkerArray (the nearest to the vehicle), to bound the message size."""
+
+ARROW_LENGTH_M = 20.0
+"""Length of the drawn gradient arrow [m]."""
+
+
+def time_from_s(t_s: float) -> Time:
+    """Return a builtin_interfaces/Time for ``t_s`` seconds (clamped at 0)."""
+    if not math.isfinite(t_s) or t_s <= 0.0:
+        return Time(sec=0, nanosec=0)
+    sec = int(math.floor(t_s))
+    nanosec = min(999_999_999, int(round((t_s - sec) * 1e9)))
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def float64(value: float) -> Optional[Float64]:
+    """Return a std_msgs/Float64, or None for a non-finite value."""
+    if not math.isfinite(value):
+        return None
+    return Float64(data=float(value))
+
+
+def gradient_msg(out: GuidanceOutput, stamp: Time, world_frame: str) -> Optional[Vector3Stamped]:
+    """
+    Return the unit gradient G as a geometry_msgs/Vector3Stamped in the world frame.
+
+    :param stamp: stamp of the odometry sample G was computed for.
+    :return: the message, or None if G is not finite.
+    """
+    gx, gy = out.gradient_xy
+    if not (math.isfinite(gx) and math.isfinite(gy)):
+        return None
+    msg = Vector3Stamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = world_frame
+    msg.vector.x = float(gx)
+    msg.vector.y = float(gy)
+    return msg
+
+
+def cmd_vel_msg(out: GuidanceOutput, yaw_rad: float, stamp: Time, base_frame: str,
+                cruise_speed_mps: float, heading_gain_per_s: float,
+                max_turn_rate_radps: float) -> Optional[TwistStamped]:
+    """
+    Return the velocity command of ``guidance/cmd_vel`` in the body frame.
+
+    ``linear.x`` = cruise speed, ``angular.z`` = ``clamp(heading_gain * wrap(course - yaw) +
+    turn_rate, +-max_turn_rate)``.
+
+    :return: the message, or None if a value is not finite.
+    """
+    rate = cmd_vel_turn_rate(out.course_rad, yaw_rad, out.turn_rate_radps, heading_gain_per_s,
+                             max_turn_rate_radps)
+    if not (math.isfinite(rate) and math.isfinite(cruise_speed_mps)):
+        return None
+    msg = TwistStamped()
+    msg.header.stamp = stamp
+    msg.header.frame_id = base_frame
+    msg.twist.linear.x = float(cruise_speed_mps)
+    msg.twist.angular.z = float(rate)
+    return msg
+
+
+def ellipse_points(cx_m: float, cy_m: float, a_m: float, b_m: float, theta_rad: float,
+                   n: int = ELLIPSE_POINTS) -> List[Point]:
+    """Return the closed outline of an ellipse (n + 1 points, first == last), world frame."""
+    c, s = math.cos(theta_rad), math.sin(theta_rad)
+    points = []
+    for k in range(n + 1):
+        t = 2.0 * math.pi * k / n
+        ex, ey = a_m * math.cos(t), b_m * math.sin(t)
+        points.append(Point(x=cx_m + c * ex - s * ey, y=cy_m + s * ex + c * ey, z=0.0))
+    return points
+
+
+def ring_scale(method: str, zone: SafetyZone, ring_width_m: float) -> Optional[float]:
+    """
+    Return the factor that maps a zone's outline onto the far edge of its blending ring.
+
+    The ring is a circle in the zone's display space (§2.4: the zone is the unit circle with
+    semi-axis b mapped to 1), so its edge is the zone scaled by 1 +- ring_width / b:
+    ``geometric_2005`` outside (R_slid = R + width, eq. 5), ``geometric`` inside (R - width, at
+    least 20 % of R). None for ``dipole`` (no ring) or a degenerate zone.
+    """
+    if zone.b_m <= 0.0 or not math.isfinite(zone.b_m):
+        return None
+    if method == 'geometric_2005':
+        return 1.0 + ring_width_m / zone.b_m
+    if method == 'geometric':
+        return max(1.0 - ring_width_m / zone.b_m, 0.2)
+    return None
+
+
+def _color(r: float, g: float, b: float, a: float = 1.0) -> ColorRGBA:
+    return ColorRGBA(r=r, g=g, b=b, a=a)
+
+
+def _line_strip(ns: str, marker_id: int, stamp: Time, frame: str, points: List[Point],
+                width_m: float, color: ColorRGBA) -> Optional[Marker]:
+    if not all(math.isfinite(p.x) and math.isfinite(p.y) for p in points):
+        return None
+    m = Marker()
+    m.header.stamp = stamp
+    m.header.frame_id = frame
+    m.ns = ns
+    m.id = marker_id
+    m.type = Marker.LINE_STRIP
+    m.action = Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale.x = width_m
+    m.color = color
+    m.points = points
+    m.lifetime = Duration(sec=0, nanosec=0)
+    return m
+
+
+def zone_markers(zones: Sequence[SafetyZone], *, method: str, ring_width_m: float, stamp: Time,
+                 world_frame: str, vehicle_xy: Optional[Tuple[float, float]] = None,
+                 gradient_xy: Optional[Tuple[float, float]] = None,
+                 goal_xy: Optional[Tuple[float, float]] = None,
+                 goal_tolerance_m: float = 0.0) -> MarkerArray:
+    """
+    Build the MarkerArray of ``guidance/markers`` (replaces everything previously drawn).
+
+    Namespaces: ``safety_zones`` (single zones, after deformation and shaping), ``merged_zones``
+    (common zones of overlapping groups, §2.6) and ``member_zones`` (their members, thin),
+    ``blending_rings`` (far edge of each zone's blending ring), ``gradient`` (arrow of G at the
+    vehicle), ``goal`` (disc of radius goal_tolerance).
+    """
+    out = MarkerArray()
+    clear = Marker()
+    clear.header.stamp = stamp
+    clear.header.frame_id = world_frame
+    clear.action = Marker.DELETEALL
+    out.markers.append(clear)
+    drawn: Iterable[SafetyZone] = zones
+    if len(zones) > MAX_DRAWN_ZONES and vehicle_xy is not None:
+        vx, vy = vehicle_xy
+        drawn = sorted(zones, key=lambda z: math.hypot(z.cx_m - vx, z.cy_m - vy))
+        drawn = drawn[:MAX_DRAWN_ZONES]
+    ids: Dict[str, int] = {}
+
+    def add(marker: Optional[Marker]) -> None:
+        if marker is not None:
+            marker.id = ids.get(marker.ns, 0)
+            ids[marker.ns] = marker.id + 1
+            out.markers.append(marker)
+
+    for zone in drawn:
+        ns = 'merged_zones' if zone.merged else 'safety_zones'
+        color = _color(1.0, 0.1, 0.1) if zone.merged else _color(1.0, 0.55, 0.0)
+        add(_line_strip(ns, 0, stamp, world_frame, ellipse_points(
+            zone.cx_m, zone.cy_m, zone.a_m, zone.b_m, zone.theta_rad), 0.5, color))
+        for member in zone.member_zones:
+            add(_line_strip('member_zones', 0, stamp, world_frame, ellipse_points(
+                member.cx_m, member.cy_m, member.a_m, member.b_m, member.theta_rad), 0.2,
+                _color(1.0, 0.55, 0.0, 0.5)))
+        k = ring_scale(method, zone, ring_width_m)
+        if k is not None:
+            add(_line_strip('blending_rings', 0, stamp, world_frame, ellipse_points(
+                zone.cx_m, zone.cy_m, k * zone.a_m, k * zone.b_m, zone.theta_rad), 0.2,
+                _color(1.0, 0.9, 0.2, 0.6)))
+    if vehicle_xy is not None and gradient_xy is not None:
+        x0, y0 = vehicle_xy
+        x1, y1 = x0 + ARROW_LENGTH_M * gradient_xy[0], y0 + ARROW_LENGTH_M * gradient_xy[1]
+        if all(math.isfinite(v) for v in (x0, y0, x1, y1)):
+            arrow = Marker()
+            arrow.header.stamp = stamp
+            arrow.header.frame_id = world_frame
+            arrow.ns = 'gradient'
+            arrow.type = Marker.ARROW
+            arrow.action = Marker.ADD
+            arrow.pose.orientation.w = 1.0
+            arrow.points = [Point(x=x0, y=y0, z=0.0), Point(x=x1, y=y1, z=0.0)]
+            arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.8, 1.6, 3.0
+            arrow.color = _color(0.1, 0.6, 1.0)
+            add(arrow)
+    if goal_xy is not None and all(math.isfinite(v) for v in goal_xy):
+        goal = Marker()
+        goal.header.stamp = stamp
+        goal.header.frame_id = world_frame
+        goal.ns = 'goal'
+        goal.type = Marker.CYLINDER
+        goal.action = Marker.ADD
+        goal.pose.position.x, goal.pose.position.y = float(goal_xy[0]), float(goal_xy[1])
+        goal.pose.orientation.w = 1.0
+        diameter = 2.0 * goal_tolerance_m if goal_tolerance_m > 0.0 else 1.0
+        goal.scale.x = goal.scale.y = diameter
+        goal.scale.z = 0.5
+        goal.color = _color(0.1, 0.9, 0.2, 0.5)
+        add(goal)
+    return out
+
+
+def diagnostic_array(level: int, message: str, values: Dict[str, str], stamp: Time,
+                     name: str, hardware_id: str) -> DiagnosticArray:
+    """Build the DiagnosticArray of ``/diagnostics`` with one status."""
+    status = DiagnosticStatus()
+    status.level = bytes([max(0, min(3, int(level)))])
+    status.name = name
+    status.message = message
+    status.hardware_id = hardware_id
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+    out = DiagnosticArray()
+    out.header.stamp = stamp
+    out.status = [status]
+    return out
