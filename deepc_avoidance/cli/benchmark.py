@@ -1,0 +1,687 @@
+"""benchmark: the offline scenario suite, methods side by side, quality metrics, compute cost.
+
+Runs every (scenario, method) pair through the offline closed loop
+(:func:`deepc_avoidance.sim.runner.run_offline`: world + sonar -> the same ``GuidanceSession`` as
+``guidance_node`` -> the vehicle model of ``sim_vehicle``), no DDS, at full speed, spread over
+``--workers`` processes (default 2), with a tqdm progress bar on stderr and the table on stdout.
+
+Scenarios come from files (``--scenario``) and from the seeded generator
+(:mod:`deepc_avoidance.scenario_gen`, ``--random N --seed S``: seeds S .. S+N-1, scenario names
+``random_<seed>``; ``--random 1 --seed K`` reproduces seed K alone). Without either, the
+scenario library ``config/scenarios/*.yaml`` (installed share directory or source tree) is run.
+The sonar's noise and dropouts are seeded with the random scenario's seed (0 for files), so the
+same command gives the same rows (apart from the timing fields ``mean_step_us``,
+``p99_step_us``).
+
+``--vehicle-turn-rate X`` overrides every scenario's ``vehicle.max_turn_rate`` [rad/s], which is
+both the vehicle's limit and the guidance's ``max_turn_rate`` (so setpoints saturate at X). The
+``geometric`` zones stay shaped for ``design_turn_rate_radps`` (0.1 rad/s), so this only removes
+the saturation that would hide the peaks of the other methods (the paper's comparison, §3).
+
+Rows (``--json``, a list): the contract fields of INTERFACE.md (``scenario, method, reached,
+collision, min_clearance, path_length, max_abs_turn_rate, mean_abs_turn_rate, time_to_goal,
+steps, mean_step_us, p99_step_us``) plus ``chatter_per_min``, ``side_switches``,
+``near_misses``, ``duration`` (see :mod:`deepc_avoidance.sim.metrics`), ``seed`` (random
+scenarios; null for files), ``max_turn_rate`` (the limit used) and ``failure`` (null, or the
+reason: collision, goal not reached, run error).
+
+``--plot FILE.png``: per scenario, the paths of all methods over the true obstacles and the
+safety zones (Fig. 11 style) and the turn-rate setpoints over time (Fig. 12 style). One
+scenario: ``FILE.png`` and ``FILE_turn_rate.png``; several: ``FILE_<scenario>.png`` and
+``FILE_<scenario>_turn_rate.png``, for at most ``MAX_PLOTTED_SCENARIOS`` scenarios (the first).
+
+``--perf``: compute cost instead of the suite. For 1, 10, 100 and 1000 random static obstacles
+(circles and ellipses at constant density, zones overlapping where they happen to) the vehicle
+moves among them at cruise speed along the guidance's course (dt 0.1 s, ``PERF_STEPS`` steps) and
+every ``Guidance.set_world`` + ``Guidance.step`` call is timed (the core's step; the obstacle
+list is rebuilt each step as the tracker does, the zones stay cached because nothing moved; the
+cold zone build, merging included, is timed once as ``build_ms``). Then the offline loop is run
+on the paper-like scenario (``paper_course``) and its simulated seconds per wall second are
+printed. ``--json`` then writes the perf rows ``{obstacles, mean_step_us, p99_step_us}`` plus
+``method``, ``steps``, ``build_ms``, ``timed`` and ``loop_sim_s_per_wall_s``.
+
+Exit status: 0 when every run completed (failed runs are results, listed with their reason),
+1 when a run raised an error (rows still written), 2 for bad arguments or unreadable scenarios.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+import glob
+import json
+import math
+import multiprocessing
+import os
+import sys
+import tempfile
+import time
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
+
+from deepc_avoidance import scenario_gen
+from deepc_avoidance.guidance import Guidance
+from deepc_avoidance.sim.metrics import clearance_series
+from deepc_avoidance.sim.runner import guidance_params, run_offline
+from deepc_avoidance.sim.scenario import load_scenario, Scenario, ScenarioError
+from deepc_avoidance.types import BENCHMARK_METHODS, Obstacle, VehicleState
+import numpy as np
+
+CONTRACT_FIELDS = ('scenario', 'method', 'reached', 'collision', 'min_clearance', 'path_length',
+                   'max_abs_turn_rate', 'mean_abs_turn_rate', 'time_to_goal', 'steps',
+                   'mean_step_us', 'p99_step_us')
+"""Fields every row has (INTERFACE.md "Run results")."""
+
+EXTRA_FIELDS = ('chatter_per_min', 'side_switches', 'near_misses', 'duration', 'seed',
+                'max_turn_rate', 'failure')
+"""Fields the benchmark adds."""
+
+TIMING_FIELDS = ('mean_step_us', 'p99_step_us')
+"""Fields that differ between identical runs (wall-clock timing)."""
+
+PERF_FIELDS = ('obstacles', 'mean_step_us', 'p99_step_us')
+"""Fields every ``--perf`` row has (INTERFACE.md)."""
+
+PERF_OBSTACLES = (1, 10, 100, 1000)
+"""Obstacle counts of ``--perf``."""
+
+PERF_STEPS = 600
+"""Timed guidance steps per obstacle count and method."""
+
+PERF_SPACING_M = 80.0
+"""Mean spacing of the ``--perf`` obstacles [m] (constant density)."""
+
+MAX_PLOTTED_SCENARIOS = 20
+"""``--plot`` draws at most this many scenarios (the first ones)."""
+
+LOOP_SCENARIO = 'paper_course'
+"""Scenario of the offline-loop speed measurement (the paper-like course)."""
+
+
+class UsageError(Exception):
+    """A bad argument or input; the message is the one line printed before exit status 2."""
+
+
+# --------------------------------------------------------------------------- arguments
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}')
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f'must be a finite number > 0, got {text!r}')
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}')
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'must be >= 1, got {text!r}')
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}')
+    if value < 0:
+        raise argparse.ArgumentTypeError(f'must be >= 0, got {text!r}')
+    return value
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser that exits 2 with one line (no usage dump) on errors."""
+
+    def error(self, message: str) -> None:  # noqa: D102 (argparse API)
+        self.exit(2, f'benchmark: error: {message}\n')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the command-line parser of ``benchmark``."""
+    p = _Parser(prog='benchmark', description=(
+        'Offline scenario suite (no DDS): guidance methods side by side on scenario files and '
+        'seeded random scenarios, quality metrics, compute timings. Table on stdout, progress '
+        'on stderr.'), formatter_class=argparse.RawDescriptionHelpFormatter, epilog=(
+        'Without --scenario and --random the scenario library config/scenarios/*.yaml is run.\n'
+        'Plots: one scenario -> FILE.png (paths) and FILE_turn_rate.png; several -> '
+        'FILE_<scenario>.png\nand FILE_<scenario>_turn_rate.png (first '
+        f'{MAX_PLOTTED_SCENARIOS} scenarios).\n'
+        'Exit: 0 all runs completed (failures are results), 1 a run raised an error, '
+        '2 bad arguments.'))
+    p.add_argument('--scenario', nargs='+', action='extend', metavar='FILE', default=[],
+                   help='scenario YAML file(s); may be repeated')
+    p.add_argument('--random', type=_count, metavar='N',
+                   help='add N random scenarios of seeds S .. S+N-1 (scenario_gen)')
+    p.add_argument('--seed', type=_seed, default=0, metavar='S',
+                   help='first seed of --random (default 0)')
+    p.add_argument('--method', nargs='+', action='extend', metavar='M', default=[],
+                   choices=BENCHMARK_METHODS,
+                   help=f'methods (default all: {" ".join(BENCHMARK_METHODS)}); may be repeated')
+    p.add_argument('--json', metavar='FILE', help='write the rows (or --perf rows) as JSON')
+    p.add_argument('--markdown', metavar='FILE',
+                   help='write the table and the per-method summary as Markdown')
+    p.add_argument('--plot', metavar='FILE.png',
+                   help='paths (Fig. 11 style) and turn rates (Fig. 12 style) per scenario')
+    p.add_argument('--perf', action='store_true',
+                   help='time the guidance step for 1/10/100/1000 obstacles and the offline '
+                        'loop speed instead of running the suite')
+    p.add_argument('--vehicle-turn-rate', type=_positive_float, metavar='X',
+                   help='override the vehicle.max_turn_rate of every scenario [rad/s] (vehicle '
+                        'limit and guidance max_turn_rate), e.g. 0.5 so saturation hides nothing')
+    p.add_argument('--max-time', type=_positive_float, metavar='S',
+                   help='cap every run at S simulated seconds (default: the scenario max_time)')
+    p.add_argument('--workers', type=_count, default=2, metavar='K',
+                   help='worker processes (default 2)')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    return p
+
+
+# --------------------------------------------------------------------------- scenarios
+
+def library_files() -> List[str]:
+    """Return the scenario library: the installed share directory, else the source tree."""
+    candidates = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(os.path.join(get_package_share_directory('deepc_avoidance'),
+                                       'config', 'scenarios'))
+    except Exception:  # noqa: B902 (not installed / no ament index: use the source tree)
+        pass
+    here = os.path.dirname(os.path.abspath(__file__))
+    candidates.append(os.path.join(here, '..', '..', 'config', 'scenarios'))
+    for d in candidates:
+        files = sorted(glob.glob(os.path.join(d, '*.yaml')))
+        if files:
+            return files
+    return []
+
+
+def with_turn_rate(scenario: Scenario, max_turn_rate_radps: Optional[float]) -> Scenario:
+    """Return the scenario with vehicle.max_turn_rate replaced (None: unchanged)."""
+    if max_turn_rate_radps is None:
+        return scenario
+    return replace(scenario, vehicle=replace(scenario.vehicle,
+                                             max_turn_rate=float(max_turn_rate_radps)))
+
+
+# --------------------------------------------------------------------------- one run
+
+def failure_reason(row: Dict[str, Any], scenario: Scenario, result: Any) -> Optional[str]:
+    """Return why a run failed (collision first, then goal not reached), or None."""
+    if row.get('collision'):
+        clear = clearance_series(scenario, result.t_s, result.x_m, result.y_m)
+        k = int(np.argmin(clear))
+        return (f'collision: clearance {clear[k]:.1f} m < L/2 = {scenario.vehicle.length / 2:.1f}'
+                f' m at t = {result.t_s[k]:.1f} s')
+    if not row.get('reached'):
+        gx, gy = scenario.goal
+        left = math.hypot(gx - result.x_m[-1], gy - result.y_m[-1])
+        why = f'goal not reached in {result.t_s[-1]:.0f} s ({left:.0f} m left'
+        if result.goal_in_zone and result.goal_in_zone[-1]:
+            why += ', goal inside a safety zone'
+        if result.inside_zone and result.inside_zone[-1]:
+            why += ', vehicle inside a safety zone'
+        return why + ')'
+    return None
+
+
+def _empty_row(scenario: Scenario, method: str) -> Dict[str, Any]:
+    row: Dict[str, Any] = dict.fromkeys(CONTRACT_FIELDS + EXTRA_FIELDS)
+    row.update(scenario=scenario.name, method=method, reached=False, collision=False, steps=0)
+    return row
+
+
+def run_task(task: Tuple[int, Any, str, Optional[float], Optional[float], bool]
+             ) -> Tuple[int, Dict[str, Any], Optional[Dict[str, Any]]]:
+    """
+    Run one (scenario, method) task (in a worker process).
+
+    Args:
+        task: (index, scenario or random seed, method, vehicle turn rate override [rad/s],
+            max time override [s], keep the trajectory for plots).
+
+    Returns:
+        (index, row, trajectory for plots or None).
+    """
+    index, source, method, turn_rate, max_time, keep = task
+    seed: Optional[int] = None
+    if isinstance(source, int):
+        seed = source
+        scenario = scenario_gen.generate_scenario(seed)
+    else:
+        scenario = source
+    scenario = with_turn_rate(scenario, turn_rate)
+    try:
+        result = run_offline(scenario, method, seed=seed or 0, max_time_s=max_time)
+    except Exception as e:  # noqa: B902 (a crashing run is a result: listed, exit status 1)
+        row = _empty_row(scenario, method)
+        row.update(seed=seed, max_turn_rate=scenario.vehicle.max_turn_rate,
+                   failure=f'error: {type(e).__name__}: {e}'.splitlines()[0])
+        return index, row, None
+    row = dict(result.row)
+    row.update(seed=seed, max_turn_rate=scenario.vehicle.max_turn_rate,
+               failure=failure_reason(row, scenario, result))
+    traj = None
+    if keep:
+        traj = {'scenario': scenario, 'method': method, 't_s': result.t_s, 'x_m': result.x_m,
+                'y_m': result.y_m, 'tick_t_s': result.tick_t_s,
+                'turn_rate_radps': result.turn_rate_radps, 'zones': result.zones}
+    return index, row, traj
+
+
+def _progress(total: int, disable: bool) -> Any:
+    from tqdm import tqdm
+    return tqdm(total=total, unit='run', file=sys.stderr, disable=disable, dynamic_ncols=True)
+
+
+def run_tasks(tasks: Sequence[Tuple], workers: int, *, progress: bool = True
+              ) -> List[Tuple[Dict[str, Any], Optional[Dict[str, Any]]]]:
+    """Run tasks over ``workers`` processes; return (row, trajectory) in task order."""
+    out: List[Optional[Tuple[Dict[str, Any], Optional[Dict[str, Any]]]]] = [None] * len(tasks)
+    bar = _progress(len(tasks), not progress)
+    try:
+        if workers <= 1 or len(tasks) <= 1:
+            for t in tasks:
+                i, row, traj = run_task(t)
+                out[i] = (row, traj)
+                bar.update(1)
+        else:
+            ctx = multiprocessing.get_context('fork' if sys.platform != 'win32' else 'spawn')
+            with ctx.Pool(min(workers, len(tasks))) as pool:
+                for i, row, traj in pool.imap_unordered(run_task, tasks, chunksize=1):
+                    out[i] = (row, traj)
+                    bar.update(1)
+    finally:
+        bar.close()
+    return [o for o in out if o is not None]
+
+
+# --------------------------------------------------------------------------- tables
+
+def _fmt(value: Any, fmt: str) -> str:
+    if value is None:
+        return '-'
+    if isinstance(value, bool):
+        return 'yes' if value else 'no'
+    return format(value, fmt)
+
+
+TABLE_COLUMNS = (
+    ('scenario', 'scenario', 's'), ('method', 'method', 's'), ('reached', 'reached', ''),
+    ('collision', 'coll.', ''), ('min_clearance', 'min clr [m]', '.1f'),
+    ('path_length', 'path [m]', '.1f'), ('max_abs_turn_rate', 'max|r| [rad/s]', '.3f'),
+    ('mean_abs_turn_rate', 'mean|r| [rad/s]', '.4f'), ('time_to_goal', 't goal [s]', '.1f'),
+    ('chatter_per_min', 'chatter [1/min]', '.2f'), ('side_switches', 'side sw.', 'd'),
+    ('near_misses', 'near miss', 'd'), ('mean_step_us', 'step mean [us]', '.0f'),
+    ('p99_step_us', 'step p99 [us]', '.0f'))
+
+
+def table_cells(rows: Iterable[Dict[str, Any]]) -> Tuple[List[str], List[List[str]]]:
+    """Return the table header and cells of the rows."""
+    header = [h for _, h, _ in TABLE_COLUMNS]
+    cells = [[_fmt(r.get(k), f) if f != 's' else str(r.get(k)) for k, _, f in TABLE_COLUMNS]
+             for r in rows]
+    return header, cells
+
+
+def text_table(header: Sequence[str], cells: Sequence[Sequence[str]]) -> str:
+    """Format a plain-text table with aligned columns."""
+    widths = [max([len(h)] + [len(c[i]) for c in cells]) for i, h in enumerate(header)]
+    lines = ['  '.join(h.ljust(w) for h, w in zip(header, widths)),
+             '  '.join('-' * w for w in widths)]
+    lines += ['  '.join(c.ljust(w) for c, w in zip(row, widths)) for row in cells]
+    return '\n'.join(lines)
+
+
+def markdown_table(header: Sequence[str], cells: Sequence[Sequence[str]]) -> str:
+    """Format a Markdown table."""
+    lines = ['| ' + ' | '.join(header) + ' |', '| ' + ' | '.join('---' for _ in header) + ' |']
+    lines += ['| ' + ' | '.join(c) + ' |' for c in cells]
+    return '\n'.join(lines)
+
+
+def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
+    """
+    Return one summary per method over all scenarios.
+
+    Fields: method, runs, reached, collisions, failures, errors, near_misses (sum),
+    side_switches (sum), max_abs_turn_rate (max), mean of the per-run peaks, and
+    ``path_vs_dipole``: the mean ratio path / dipole path over the scenarios both solved
+    (reached, no collision), with ``shorter_or_equal`` of those and their count ``paired``.
+    """
+    methods: List[str] = []
+    for r in rows:
+        if r['method'] not in methods:
+            methods.append(r['method'])
+    dipole = {r['scenario']: r for r in rows
+              if r['method'] == 'dipole' and r['reached'] and not r['collision']}
+    out = []
+    for m in methods:
+        mine = [r for r in rows if r['method'] == m]
+        ok = [r for r in mine if r['reached'] and not r['collision']]
+        peaks = [r['max_abs_turn_rate'] for r in mine if r['max_abs_turn_rate'] is not None]
+        ratios = [r['path_length'] / dipole[r['scenario']]['path_length'] for r in ok
+                  if r['scenario'] in dipole and dipole[r['scenario']]['path_length'] > 0.0]
+        out.append({
+            'method': m, 'runs': len(mine), 'reached': sum(bool(r['reached']) for r in mine),
+            'collisions': sum(bool(r['collision']) for r in mine),
+            'failures': len(mine) - len(ok),
+            'errors': sum(1 for r in mine if (r['failure'] or '').startswith('error')),
+            'near_misses': sum(r['near_misses'] or 0 for r in mine),
+            'side_switches': sum(r['side_switches'] or 0 for r in mine),
+            'max_abs_turn_rate': max(peaks) if peaks else None,
+            'mean_peak_turn_rate': float(np.mean(peaks)) if peaks else None,
+            'path_vs_dipole': float(np.mean(ratios)) if ratios else None,
+            'shorter_or_equal': sum(1 for x in ratios if x <= 1.0 + 1e-9),
+            'paired': len(ratios),
+        })
+    return out
+
+
+SUMMARY_COLUMNS = (
+    ('method', 'method', 's'), ('runs', 'runs', 'd'), ('reached', 'reached', 'd'),
+    ('collisions', 'collisions', 'd'), ('failures', 'failures', 'd'), ('errors', 'errors', 'd'),
+    ('near_misses', 'near misses', 'd'), ('side_switches', 'side sw.', 'd'),
+    ('max_abs_turn_rate', 'max peak |r|', '.3f'),
+    ('mean_peak_turn_rate', 'mean peak |r|', '.3f'),
+    ('path_vs_dipole', 'path / dipole', '.3f'), ('shorter_or_equal', '<= dipole', 'd'),
+    ('paired', 'paired', 'd'))
+
+
+def summary_cells(summary: Iterable[Dict[str, Any]]) -> Tuple[List[str], List[List[str]]]:
+    """Return the header and cells of the per-method summary."""
+    header = [h for _, h, _ in SUMMARY_COLUMNS]
+    cells = [[_fmt(s.get(k), f) if f != 's' else str(s.get(k)) for k, _, f in SUMMARY_COLUMNS]
+             for s in summary]
+    return header, cells
+
+
+def failure_lines(rows: Iterable[Dict[str, Any]]) -> List[str]:
+    """Return one line per failed run: scenario (seed), method, reason."""
+    lines = []
+    for r in rows:
+        if r['failure']:
+            seed = f' (seed {r["seed"]})' if r.get('seed') is not None else ''
+            lines.append(f'{r["scenario"]}{seed} [{r["method"]}]: {r["failure"]}')
+    return lines
+
+
+# --------------------------------------------------------------------------- output files
+
+def write_atomic(path: str, text: str) -> None:
+    """Write text to path via a temporary file in the same directory and a rename."""
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path) + '.')
+    try:
+        with os.fdopen(fd, 'w', encoding='utf-8') as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def plot_names(path: str, scenario_names: Sequence[str]) -> Dict[str, Tuple[str, str]]:
+    """Return scenario name -> (paths PNG, turn-rate PNG) for ``--plot path``."""
+    stem = path[:-4] if path.lower().endswith('.png') else path
+    if len(scenario_names) == 1:
+        return {scenario_names[0]: (stem + '.png', stem + '_turn_rate.png')}
+    return {n: (f'{stem}_{n}.png', f'{stem}_{n}_turn_rate.png') for n in scenario_names}
+
+
+def write_plots(path: str, trajectories: Sequence[Dict[str, Any]]) -> List[str]:
+    """Draw the paths and turn-rate PNGs (atomically); return the files written."""
+    from deepc_avoidance import plotting
+    by_scenario: Dict[str, List[Dict[str, Any]]] = {}
+    for tr in trajectories:
+        by_scenario.setdefault(tr['scenario'].name, []).append(tr)
+    names = plot_names(path, list(by_scenario))
+    written = []
+    for name, runs in by_scenario.items():
+        for target, draw in zip(names[name], (plotting.plot_paths, plotting.plot_turn_rates)):
+            directory = os.path.dirname(os.path.abspath(target))
+            os.makedirs(directory, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=directory, suffix='.png')
+            os.close(fd)
+            try:
+                draw(runs, tmp)
+                os.replace(tmp, target)
+            except BaseException:
+                if os.path.exists(tmp):
+                    os.unlink(tmp)
+                raise
+            written.append(target)
+    return written
+
+
+# --------------------------------------------------------------------------- perf
+
+def perf_obstacles(count: int, rng: np.random.Generator, side_m: float,
+                   keep_clear: Sequence[Tuple[float, float]]) -> List[Obstacle]:
+    """Return ``count`` random static obstacles in a square of side_m, clear of given points."""
+    out: List[Obstacle] = []
+    while len(out) < count:
+        x, y = rng.uniform(-side_m / 2.0, side_m / 2.0, 2)
+        a = float(rng.uniform(3.0, 12.0))
+        if any(math.hypot(x - px, y - py) < a + 40.0 for px, py in keep_clear):
+            continue
+        if rng.random() < 0.3:
+            out.append(Obstacle(f'p/{len(out)}', float(x), float(y), a,
+                                float(rng.uniform(0.3, 1.0)) * a, float(rng.uniform(-3, 3))))
+        else:
+            out.append(Obstacle.circle(f'p/{len(out)}', float(x), float(y), a))
+    return out
+
+
+def perf_row(count: int, method: str, *, steps: int = PERF_STEPS, seed: int = 0
+             ) -> Dict[str, Any]:
+    """
+    Time ``Guidance.set_world`` + ``Guidance.step`` among ``count`` random static obstacles.
+
+    The vehicle starts at the west edge of a square holding the obstacles at constant density
+    (side max(300 m, sqrt(count) * PERF_SPACING_M)) and flies at 2 m/s along the guidance's
+    course toward the east edge, dt = 0.1 s; each step passes a freshly built obstacle list (as
+    the tracker does) and is timed with ``time.perf_counter``. The first (cold) call that builds
+    and merges the zones is timed separately (``build_ms``).
+    """
+    rng = np.random.default_rng(seed + count)
+    side = max(300.0, math.sqrt(count) * PERF_SPACING_M)
+    start, goal = (-side / 2.0, 0.0), (side / 2.0, 0.0)
+    obstacles = perf_obstacles(count, rng, side, (start, goal))
+    g = Guidance(guidance_params(_perf_scenario(), method))
+    t0 = time.perf_counter()
+    g.set_world(list(obstacles))
+    g.step(VehicleState(start[0], start[1], 0.0, 2.0, 0.0), goal)
+    build_ms = (time.perf_counter() - t0) * 1e3
+    x, y, yaw = start[0], start[1], 0.0
+    times = np.empty(steps)
+    speed, dt = 2.0, 0.1
+    for k in range(steps):
+        world = list(obstacles)
+        state = VehicleState(x, y, yaw, speed * math.cos(yaw), speed * math.sin(yaw))
+        t0 = time.perf_counter()
+        g.set_world(world)
+        out = g.step(state, goal)
+        times[k] = time.perf_counter() - t0
+        yaw = out.course_rad
+        x += speed * math.cos(yaw) * dt
+        y += speed * math.sin(yaw) * dt
+    us = times * 1e6
+    return {'obstacles': count, 'mean_step_us': float(np.mean(us)),
+            'p99_step_us': float(np.percentile(us, 99)), 'method': method, 'steps': steps,
+            'build_ms': build_ms, 'timed': 'Guidance.set_world+Guidance.step'}
+
+
+def _perf_scenario() -> Scenario:
+    from deepc_avoidance.sim.scenario import parse_scenario
+    return parse_scenario({'name': 'perf', 'vehicle': {}, 'goal': {'x': 1.0, 'y': 0.0}})
+
+
+def loop_speed(scenario: Scenario, method: str) -> Dict[str, Any]:
+    """Run the offline loop once; return simulated seconds per wall second and the split."""
+    t0 = time.perf_counter()
+    result = run_offline(scenario, method)
+    wall = time.perf_counter() - t0
+    sim = result.t_s[-1] if result.t_s else 0.0
+    guidance_s = sum(result.step_us) * 1e-6
+    return {'method': method, 'scenario': scenario.name, 'sim_s': sim, 'wall_s': wall,
+            'sim_s_per_wall_s': sim / wall if wall > 0 else None,
+            'guidance_share': guidance_s / wall if wall > 0 else None}
+
+
+def run_perf(methods: Sequence[str], loop_scenario: Optional[Scenario], *,
+             progress: bool = True) -> Tuple[List[Dict[str, Any]], List[Dict[str, Any]]]:
+    """Return (perf rows, offline-loop rows), sequentially in this process (clean timings)."""
+    rows = []
+    loops = []
+    total = len(methods) * (len(PERF_OBSTACLES) + (1 if loop_scenario else 0))
+    bar = _progress(total, not progress)
+    try:
+        for m in methods:
+            loop = None
+            if loop_scenario is not None:
+                loop = loop_speed(loop_scenario, m)
+                loops.append(loop)
+                bar.update(1)
+            for n in PERF_OBSTACLES:
+                row = perf_row(n, m)
+                row['loop_sim_s_per_wall_s'] = loop['sim_s_per_wall_s'] if loop else None
+                rows.append(row)
+                bar.update(1)
+    finally:
+        bar.close()
+    return rows, loops
+
+
+# --------------------------------------------------------------------------- main
+
+def _load(files: Sequence[str]) -> List[Scenario]:
+    out = []
+    for f in files:
+        try:
+            out.append(load_scenario(f))
+        except ScenarioError as e:
+            raise UsageError(str(e).splitlines()[0])
+    names = [s.name for s in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise UsageError(f'scenario name {dup[0]!r} given twice (rows are keyed by name)')
+    return out
+
+
+def _find_loop_scenario(scenarios: Sequence[Scenario]) -> Optional[Scenario]:
+    for s in scenarios:
+        if s.name == LOOP_SCENARIO:
+            return s
+    for f in library_files():
+        if os.path.splitext(os.path.basename(f))[0] == LOOP_SCENARIO:
+            return load_scenario(f)
+    return scenarios[0] if scenarios else None
+
+
+def _main(argv: Optional[Sequence[str]]) -> int:
+    args = build_parser().parse_args(argv)
+    methods = list(dict.fromkeys(args.method)) or list(BENCHMARK_METHODS)
+    for path in (args.json, args.markdown, args.plot):
+        if path and os.path.isdir(path):
+            raise UsageError(f'output path {path} is a directory')
+    if args.plot and args.perf:
+        raise UsageError('--plot and --perf cannot be combined')
+    if args.random is None and args.seed != 0 and not args.perf:
+        raise UsageError('--seed needs --random N')
+    files = list(args.scenario)
+    if not files and args.random is None:
+        files = library_files()
+        if not files:
+            raise UsageError('no --scenario or --random given and no scenario library found')
+    scenarios = [with_turn_rate(s, args.vehicle_turn_rate) for s in _load(files)]
+
+    if args.perf:
+        loop_sc = _find_loop_scenario(scenarios)
+        rows, loops = run_perf(methods, loop_sc, progress=not args.no_progress)
+        header = ['method', 'obstacles', 'mean step [us]', 'p99 step [us]', 'cold build [ms]']
+        cells = [[r['method'], str(r['obstacles']), f'{r["mean_step_us"]:.0f}',
+                  f'{r["p99_step_us"]:.0f}', f'{r["build_ms"]:.1f}'] for r in rows]
+        print(f'guidance step (timed: Guidance.set_world + Guidance.step, {PERF_STEPS} steps, '
+              'static random obstacles)')
+        print(text_table(header, cells))
+        loop_cells = [[lo['method'], lo['scenario'], f'{lo["sim_s"]:.0f}', f'{lo["wall_s"]:.2f}',
+                       f'{lo["sim_s_per_wall_s"]:.0f}', f'{100 * lo["guidance_share"]:.0f} %']
+                      for lo in loops]
+        loop_header = ['method', 'scenario', 'sim [s]', 'wall [s]', 'sim s / wall s',
+                       'guidance share']
+        if loops:
+            print('\noffline loop (run_offline: sonar + session + vehicle, dt 0.05 s, 10 Hz)')
+            print(text_table(loop_header, loop_cells))
+        if args.json:
+            write_atomic(args.json, json.dumps(rows, indent=1) + '\n')
+        if args.markdown:
+            text = markdown_table(header, cells)
+            if loops:
+                text += '\n\n' + markdown_table(loop_header, loop_cells)
+            write_atomic(args.markdown, text + '\n')
+        return 0
+
+    sources: List[Any] = list(scenarios)
+    if args.random is not None:
+        sources += list(range(args.seed, args.seed + args.random))
+    plotted = set(range(min(len(sources), MAX_PLOTTED_SCENARIOS))) if args.plot else set()
+    tasks = []
+    for si, src in enumerate(sources):
+        for m in methods:
+            tasks.append((len(tasks), src, m, args.vehicle_turn_rate, args.max_time,
+                          si in plotted))
+    results = run_tasks(tasks, args.workers, progress=not args.no_progress)
+    rows = [r for r, _ in results]
+    trajectories = [tr for _, tr in results if tr is not None]
+
+    header, cells = table_cells(rows)
+    print(text_table(header, cells))
+    summary = summarize(rows)
+    s_header, s_cells = summary_cells(summary)
+    print(f'\nsummary per method ({len(sources)} scenarios)')
+    print(text_table(s_header, s_cells))
+    failures = failure_lines(rows)
+    print(f'\nfailures: {len(failures)}')
+    for line in failures:
+        print('  ' + line)
+    if args.json:
+        write_atomic(args.json, json.dumps(rows, indent=1) + '\n')
+    if args.markdown:
+        text = (markdown_table(header, cells) + '\n\n' + markdown_table(s_header, s_cells)
+                + f'\n\nFailures: {len(failures)}\n' + ''.join(f'\n- {x}' for x in failures))
+        write_atomic(args.markdown, text + '\n')
+    if args.plot:
+        for f in write_plots(args.plot, trajectories):
+            print(f'plot: {f}', file=sys.stderr)
+    errors = sum(1 for r in rows if (r['failure'] or '').startswith('error'))
+    if errors:
+        print(f'benchmark: {errors} run(s) raised an error (see failures)', file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``benchmark`` (see the module docstring); returns the exit status."""
+    try:
+        code = _main(argv)
+    except UsageError as e:
+        print(f'benchmark: error: {e}', file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        print('benchmark: interrupted', file=sys.stderr)
+        code = 130
+    except OSError as e:
+        print(f'benchmark: error: {e.filename or ""}: {e.strerror or e}', file=sys.stderr)
+        code = 2
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
