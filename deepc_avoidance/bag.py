@@ -205,6 +205,10 @@ def resolve_topics(available: Mapping[str, str], overrides: Optional[Mapping[str
         topic = candidates[0]
         have = available[topic]
         if have != msgtype:
+            if have in ('', '__schemaless__'):
+                raise UnknownMessageTypeError(
+                    f'topic {topic} has no message type definition (schemaless channel; '
+                    f'expected {msgtype})')
             if known is not None and have not in known:
                 raise UnknownMessageTypeError(
                     f'topic {topic} has message type {have!r}, defined neither in the bag nor '
@@ -268,7 +272,8 @@ class _McapSource:
         from mcap_ros2.decoder import DecoderFactory
         self.file = path.open('rb')
         try:
-            self.reader = make_reader(self.file, decoder_factories=[DecoderFactory()])
+            self.reader = make_reader(self.file, validate_crcs=True,
+                                      decoder_factories=[DecoderFactory()])
             summary = self.reader.get_summary()
             if summary is None:
                 raise BagCorruptError(f'{path}: MCAP file has no summary (truncated?)')
@@ -437,6 +442,42 @@ def stamp_ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def _compress_mcap(path: Path) -> None:
+    """
+    Rewrite an MCAP file with zstd-compressed chunks and chunk CRCs, in place.
+
+    rosbags writes uncompressed chunks without CRCs: bags are several times larger than they
+    need be, and a damaged payload byte would go unnoticed. Schemas, channels (with their QoS
+    metadata), messages and metadata records are copied unchanged, in log-time order.
+    """
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer as McapFileWriter
+    tmp = path.with_name(path.name + '.zstd')
+    with path.open('rb') as src, tmp.open('wb') as dst:
+        reader = make_reader(src)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        writer = McapFileWriter(dst, compression=CompressionType.ZSTD, enable_crcs=True)
+        writer.start(profile=header.profile, library='deepc_avoidance (rosbags + mcap)')
+        schema_ids: Dict[int, int] = {}
+        channel_ids: Dict[int, int] = {}
+        if summary is not None:
+            for sid, schema in sorted(summary.schemas.items()):
+                schema_ids[sid] = writer.register_schema(schema.name, schema.encoding,
+                                                         schema.data)
+            for cid, channel in sorted(summary.channels.items()):
+                channel_ids[cid] = writer.register_channel(
+                    channel.topic, channel.message_encoding,
+                    schema_ids.get(channel.schema_id, 0), dict(channel.metadata))
+        for _, channel, message in reader.iter_messages(log_time_order=True):
+            writer.add_message(channel_ids[channel.id], message.log_time, message.data,
+                               message.publish_time, message.sequence)
+        for record in reader.iter_metadata():
+            writer.add_metadata(record.name, dict(record.metadata))
+        writer.finish()
+    os.replace(tmp, path)
+
+
 class BagWriter:
     """
     Write a rosbag2 directory with MCAP storage, atomically (a context manager).
@@ -499,6 +540,8 @@ class BagWriter:
         self._done = True
         try:
             self._writer.close()
+            (data_file,) = list((self._tmp / self.path.name).glob('*.mcap'))
+            _compress_mcap(data_file)
             os.rename(self._tmp / self.path.name, self.path)
         except OSError as err:
             shutil.rmtree(self._tmp, ignore_errors=True)

@@ -1,0 +1,887 @@
+"""
+replay: offline, deterministic replay of a recorded bag through the guidance (no DDS).
+
+The bag's inputs (``odom``, ``obstacles``, ``current``, ``goal_pose``) are fed, in log-time order,
+into the same ``GuidanceSession`` the node runs, each with ``now_s`` = its log time; the session
+ticks at ``rate_hz`` at fixed bag-time instants (the first input's log time + k / rate_hz). Same
+bag, same parameters: the same setpoints, bit for bit.
+
+``--compare`` checks the replay against the ``guidance/*`` topics recorded in the bag. The
+node's timer phase and the arrival order of its messages differ from the recorder's, so the
+comparison is not made on the fixed-rate ticks: a second pass ticks once per recorded
+``guidance/gradient`` message, on exactly the odometry sample named by its ``header.stamp``
+(odometry recorded after that sample is held back until the tick) and with the other inputs as
+of the recorded message's log time. The recorded ``course``, ``turn_rate`` and ``cmd_vel`` of
+the same node tick are paired with it by nearest log time.
+
+Exit status: 0 success, 1 ``--compare`` beyond tolerance, 2 bad input (one line on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import bisect
+from collections import Counter
+from dataclasses import dataclass, field, replace
+import json
+import math
+import os
+from pathlib import Path
+import sys
+import tempfile
+import time
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+
+from deepc_avoidance.bag import (BagError, BagMessage, BagReader, BagWriter, float64_msg,
+                                 INPUT_ROLES, namespace_of, one_line, OUTPUT_ROLES,
+                                 ROLE_SUFFIX_TYPE, stamp_ns, twist_stamped_msg,
+                                 vector3_stamped_msg)
+from deepc_avoidance.session import cmd_vel_turn_rate, GuidanceSession, SessionParams
+from deepc_avoidance.types import GuidanceOutput, METHODS, Obstacle, SafetyZone, wrap_angle
+
+EXIT_OK = 0
+EXIT_COMPARE_FAILED = 1
+EXIT_ERROR = 2
+
+DEFAULT_TOLERANCE = 1e-3
+"""Default ``--tolerance``: rad for course and gradient direction, rad/s for rates."""
+
+NODE_NAME = 'guidance_node'
+
+# Node parameter name -> (object, field, type): object 's' = SessionParams, 'g' = GuidanceParams.
+NODE_PARAMETERS: Dict[str, Tuple[str, str, type]] = {
+    'rate_hz': ('s', 'rate_hz', float),
+    'method': ('g', 'method', str),
+    'vehicle_length': ('g', 'vehicle_length_m', float),
+    'safety_factor': ('g', 'safety_factor', float),
+    'cruise_speed': ('g', 'cruise_speed_mps', float),
+    'max_turn_rate': ('g', 'max_turn_rate_radps', float),
+    'design_turn_rate': ('g', 'design_turn_rate_radps', float),
+    'ring_width': ('g', 'ring_width_m', float),
+    'd_line_max': ('g', 'd_line_max_m', float),
+    'side_hysteresis': ('g', 'side_hysteresis_m', float),
+    'polygon_vertices': ('g', 'polygon_vertices', int),
+    'heading_gain': ('s', 'heading_gain_per_s', float),
+    'goal_tolerance': ('s', 'goal_tolerance_m', float),
+    'odom_timeout': ('s', 'odom_timeout_s', float),
+    'obstacle_memory': ('s', 'obstacle_memory_s', float),
+    'world_frame': ('s', 'world_frame', str),
+    'base_frame': ('s', 'base_frame', str),
+    'max_markers': ('s', 'max_markers', int),
+    'max_future': ('s', 'max_future_s', float),
+    'time_jump': ('s', 'time_jump_s', float),
+    'velocity_window': ('s', 'velocity_window_s', float),
+    'max_obstacle_speed': ('s', 'max_obstacle_speed_mps', float),
+}
+"""Parameters of guidance_node understood by ``--params``."""
+
+IGNORED_PARAMETERS = ('use_sim_time', 'qos_overrides')
+"""Node parameters (and prefixes) of a params file that do not affect the guidance."""
+
+
+class ReplayError(Exception):
+    """A problem with the command line or a parameters file (one-line message)."""
+
+    def __init__(self, message: str) -> None:
+        """Create the error with its message on one line."""
+        super().__init__(one_line(message))
+
+
+# -- parameters --------------------------------------------------------------------------------
+
+def _flatten(prefix: str, raw: Mapping[str, Any], out: Dict[str, Any]) -> None:
+    """Flatten nested parameter dicts into dotted names (the ROS 2 params-file rule)."""
+    for key, value in raw.items():
+        name = f'{prefix}.{key}' if prefix else str(key)
+        if isinstance(value, Mapping):
+            _flatten(name, value, out)
+        else:
+            out[name] = value
+
+
+def _node_sections(doc: Mapping[str, Any]) -> List[Mapping[str, Any]]:
+    """Return the ``ros__parameters`` dicts that apply to guidance_node, wildcards first."""
+    wildcard, specific = [], []
+    for key, section in doc.items():
+        name = str(key)
+        if not isinstance(section, Mapping) or 'ros__parameters' not in section:
+            continue
+        params = section['ros__parameters']
+        if not isinstance(params, Mapping):
+            raise ReplayError(f'ros__parameters of {name!r} is not a mapping')
+        if name in ('/**', '**'):
+            wildcard.append(params)
+        elif name.strip('/').split('/')[-1] == NODE_NAME or name.endswith('/**/' + NODE_NAME):
+            specific.append(params)
+    return wildcard + specific
+
+
+def parameters_from_yaml(path: str) -> Dict[str, Any]:
+    """
+    Read the guidance_node parameters of a ROS 2 params file.
+
+    Sections ``guidance_node:``, ``/guidance_node:``, ``/<ns>/guidance_node:`` and ``/**:``
+    (each with ``ros__parameters:``) apply, the node's own over the wildcard.
+
+    :raises ReplayError: unreadable file, bad YAML, no section for guidance_node, unknown
+        parameter.
+    """
+    import yaml
+    try:
+        with open(path, encoding='utf-8') as stream:
+            doc = yaml.safe_load(stream)
+    except FileNotFoundError:
+        raise ReplayError(f'--params {path}: no such file') from None
+    except OSError as err:
+        raise ReplayError(f'--params {path}: cannot read: {err.strerror or err}') from None
+    except yaml.YAMLError as err:
+        raise ReplayError(f'--params {path}: invalid YAML: {err}') from None
+    if not isinstance(doc, Mapping):
+        raise ReplayError(f'--params {path}: expected "guidance_node: ros__parameters: ..."')
+    sections = _node_sections(doc)
+    if not sections:
+        raise ReplayError(f'--params {path}: no "{NODE_NAME}:" or "/**:" section with '
+                          f'ros__parameters')
+    values: Dict[str, Any] = {}
+    for section in sections:
+        _flatten('', section, values)
+    for name in list(values):
+        if name.split('.')[0] in IGNORED_PARAMETERS:
+            del values[name]
+        elif name not in NODE_PARAMETERS:
+            raise ReplayError(f'--params {path}: unknown guidance_node parameter {name!r}')
+    return values
+
+
+def session_params(values: Mapping[str, Any], base: Optional[SessionParams] = None
+                   ) -> SessionParams:
+    """
+    Apply node parameter values (``NODE_PARAMETERS`` names) to ``base`` and validate them.
+
+    :raises ReplayError: a value of the wrong type or one that breaks a rule of the session.
+    """
+    base = base or SessionParams()
+    s_fields: Dict[str, Any] = {}
+    g_fields: Dict[str, Any] = {}
+    for name, value in values.items():
+        target, attr, kind = NODE_PARAMETERS[name]
+        if kind is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = float(value)
+        elif kind is int and isinstance(value, int) and not isinstance(value, bool):
+            value = int(value)
+        elif not (kind is str and isinstance(value, str)):
+            raise ReplayError(f'parameter {name} must be {kind.__name__}, got {value!r}')
+        (s_fields if target == 's' else g_fields)[attr] = value
+    params = replace(base, guidance=replace(base.guidance, **g_fields), **s_fields)
+    problems = params.problems(METHODS)
+    if problems:
+        raise ReplayError('invalid parameters: ' + '; '.join(problems))
+    return params
+
+
+# -- the replay --------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ReplayStep:
+    """
+    One replayed setpoint.
+
+    :ivar t_ns: tick time (bag log time) [ns].
+    :ivar odom_stamp_ns: stamp of the odometry sample it was computed for [ns].
+    :ivar x_m, y_m, yaw_rad: that odometry pose.
+    :ivar output: the guidance output.
+    :ivar cmd_wz_radps: ``guidance/cmd_vel`` angular.z [rad/s].
+    :ivar clearance_m: smallest distance to a tracked obstacle boundary [m] (None: none seen).
+    """
+
+    t_ns: int
+    odom_stamp_ns: int
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    output: GuidanceOutput
+    cmd_wz_radps: float
+    clearance_m: Optional[float]
+
+
+@dataclass
+class ReplayResult:
+    """
+    Everything one fixed-rate replay produced.
+
+    :ivar steps: the replayed setpoints, in time order.
+    :ivar ticks: number of ticks (with or without a setpoint).
+    :ivar states: tick state -> count (``ok``, ``stale_odom``, ``no_goal``, ...).
+    :ivar path: accepted odometry samples (stamp [ns], x [m], y [m]).
+    :ivar snapshots: (t [ns], safety zones, obstacles) every few seconds, for the plot.
+    :ivar goal_xy: last goal [m], None if none.
+    :ivar rejected: rejected inputs by reason.
+    :ivar start_ns, end_ns: log time of the first and last input [ns].
+    :ivar messages: inputs fed.
+    """
+
+    steps: List[ReplayStep] = field(default_factory=list)
+    ticks: int = 0
+    states: Counter = field(default_factory=Counter)
+    path: List[Tuple[int, float, float]] = field(default_factory=list)
+    snapshots: List[Tuple[int, Tuple[SafetyZone, ...], Tuple[Obstacle, ...]]] = field(
+        default_factory=list)
+    goal_xy: Optional[Tuple[float, float]] = None
+    rejected: Counter = field(default_factory=Counter)
+    start_ns: int = 0
+    end_ns: int = 0
+    messages: int = 0
+
+
+def _clearance(obstacles: Sequence[Obstacle], x_m: float, y_m: float) -> Optional[float]:
+    """Smallest signed distance from (x, y) to the obstacles' true boundaries [m]."""
+    if not obstacles:
+        return None
+    from deepc_avoidance.sim.collision import obstacle_signed_distance
+    best = min(obstacle_signed_distance(ob, x_m, y_m) for ob in obstacles)
+    return best if math.isfinite(best) else None
+
+
+def _feed(session: GuidanceSession, message: BagMessage) -> bool:
+    """Hand one input message to the session at its log time; return the session's verdict."""
+    now_s = message.log_time_ns * 1e-9
+    if message.role == 'odom':
+        return session.on_odom(message.msg, now_s)
+    if message.role == 'obstacles':
+        session.on_obstacles(message.msg, now_s)
+        return True
+    if message.role == 'current':
+        return session.on_current(message.msg, now_s)
+    return session.on_goal(message.msg, now_s)
+
+
+class _OdomStamps:
+    """Exact integer stamps of the accepted odometry samples (the session keeps float s)."""
+
+    def __init__(self) -> None:
+        self.latest_ns: Optional[int] = None
+
+    def note(self, message: BagMessage, accepted: bool) -> None:
+        if accepted:
+            self.latest_ns = stamp_ns(message.msg.header.stamp)
+
+    def exact(self, stamp_s: float) -> int:
+        """Return the integer stamp of the sample whose float stamp is ``stamp_s``."""
+        if self.latest_ns is not None and abs(self.latest_ns * 1e-9 - stamp_s) < 1e-6:
+            return self.latest_ns
+        return int(round(stamp_s * 1e9))
+
+
+def _progress(total: int, enabled: bool, desc: str) -> Any:
+    """Return a tqdm bar on stderr that shows itself only after 2 s of work."""
+    from tqdm import tqdm
+    return tqdm(total=total, unit='msg', desc=desc, file=sys.stderr, delay=2.0,
+                disable=not enabled, leave=False, mininterval=0.5)
+
+
+class _OutputTopics:
+    """Topic names of the replayed outputs: the odometry's namespace + ``guidance/...``."""
+
+    def __init__(self, odom_topic: str) -> None:
+        ns = namespace_of(odom_topic, ROLE_SUFFIX_TYPE['odom'][0])
+        self.names = {role: f'{ns}/{ROLE_SUFFIX_TYPE[role][0]}' for role in OUTPUT_ROLES}
+
+
+def replay(reader: BagReader, params: SessionParams, *, writer: Optional[BagWriter] = None,
+           with_inputs: bool = False, progress: bool = False,
+           snapshot_period_s: float = 5.0) -> ReplayResult:
+    """
+    Replay the inputs of ``reader`` through a fresh ``GuidanceSession`` at ``params.rate_hz``.
+
+    :param reader: the open bag.
+    :param params: session parameters.
+    :param writer: where to write the replayed ``guidance/*`` topics (None: nowhere).
+    :param with_inputs: also copy the inputs into ``writer``.
+    :param progress: show a progress bar on long bags.
+    :param snapshot_period_s: period of the zone snapshots kept for the plot [s].
+    :raises BagError: the bag is unreadable part-way.
+    """
+    session = GuidanceSession(params)
+    result = ReplayResult()
+    period_ns = max(1, int(round(1e9 / params.rate_hz)))
+    snap_ns = max(period_ns, int(round(snapshot_period_s * 1e9)))
+    topics = _OutputTopics(reader.topics['odom']).names
+    stamps = _OdomStamps()
+    g = params.guidance
+    next_tick: Optional[int] = None
+    next_snap: Optional[int] = None
+
+    def tick(t_ns: int) -> None:
+        nonlocal next_snap
+        res = session.tick(t_ns * 1e-9)
+        result.ticks += 1
+        result.states[res.state] += 1
+        odom = session.odom
+        if next_snap is None or t_ns >= next_snap:
+            result.snapshots.append((t_ns, session.zones, tuple(session.obstacles)))
+            next_snap = t_ns + snap_ns
+        if res.output is None or odom is None or res.odom_stamp_s is None:
+            return
+        out = res.output
+        odom_ns = stamps.exact(res.odom_stamp_s)
+        wz = cmd_vel_turn_rate(out.course_rad, odom.yaw_rad, out.turn_rate_radps,
+                               params.heading_gain_per_s, g.max_turn_rate_radps)
+        result.steps.append(ReplayStep(t_ns, odom_ns, odom.x_m, odom.y_m, odom.yaw_rad, out, wz,
+                                       _clearance(session.obstacles, odom.x_m, odom.y_m)))
+        if writer is not None:
+            writer.write(topics['course'], float64_msg(out.course_rad), t_ns)
+            writer.write(topics['turn_rate'], float64_msg(out.turn_rate_radps), t_ns)
+            writer.write(topics['gradient'], vector3_stamped_msg(
+                odom_ns, params.world_frame, out.gradient_xy[0], out.gradient_xy[1]), t_ns)
+            writer.write(topics['cmd_vel'], twist_stamped_msg(
+                t_ns, params.base_frame, g.cruise_speed_mps, 0.0, wz), t_ns)
+
+    roles = [r for r in INPUT_ROLES if r in reader.topics]
+    with _progress(reader.message_count(roles), progress, 'replay') as bar:
+        for message in reader.messages(roles):
+            t_ns = message.log_time_ns
+            if next_tick is None:
+                result.start_ns = t_ns
+                next_tick = t_ns
+            while next_tick < t_ns:
+                tick(next_tick)
+                next_tick += period_ns
+            accepted = _feed(session, message)
+            result.messages += 1
+            result.end_ns = t_ns
+            if message.role == 'odom':
+                stamps.note(message, accepted)
+                if accepted and session.odom is not None:
+                    result.path.append((stamps.latest_ns or 0, session.odom.x_m,
+                                        session.odom.y_m))
+            if writer is not None and with_inputs:
+                writer.write_raw(message.topic, message.msgtype, message.data, t_ns)
+            bar.update(1)
+    if next_tick is not None and next_tick <= result.end_ns:
+        tick(next_tick)
+    if session.goal is not None:
+        result.goal_xy = (session.goal.x_m, session.goal.y_m)
+    result.rejected = Counter(session.rejected)
+    return result
+
+
+# -- comparison with the recorded outputs ------------------------------------------------------
+
+@dataclass
+class _Recorded:
+    """One node tick as recorded: the gradient and the outputs paired with it."""
+
+    log_ns: int
+    odom_stamp_ns: int
+    odom_index: int
+    gradient_xy: Tuple[float, float]
+    course_rad: Optional[float] = None
+    course_gap_ns: int = 0
+    turn_rate_radps: Optional[float] = None
+    turn_gap_ns: int = 0
+    cmd: Optional[Tuple[float, float]] = None
+    cmd_gap_ns: int = 0
+
+
+@dataclass
+class Deviation:
+    """
+    Worst deviation of one output channel.
+
+    :ivar value: |replayed - recorded| (rad or rad/s; for ``gradient`` the angle [rad]).
+    :ivar log_ns: log time of the recorded message [ns].
+    :ivar odom_stamp_ns: stamp of the odometry sample [ns].
+    :ivar replayed, recorded: the two values there.
+    """
+
+    value: float = 0.0
+    log_ns: int = 0
+    odom_stamp_ns: int = 0
+    replayed: float = 0.0
+    recorded: float = 0.0
+    count: int = 0
+
+
+@dataclass
+class CompareResult:
+    """
+    Replayed setpoints against the recorded ones.
+
+    :ivar recorded: recorded ``guidance/gradient`` messages.
+    :ivar matched: those replayed (for exactly their odometry sample).
+    :ivar unmatched: those whose odometry sample is not in the bag.
+    :ivar missing: those for which the replay gave no setpoint, by tick state.
+    :ivar worst: channel -> worst deviation.
+    :ivar tolerance: the tolerance applied.
+    """
+
+    recorded: int = 0
+    matched: int = 0
+    unmatched: int = 0
+    missing: Counter = field(default_factory=Counter)
+    worst: Dict[str, Deviation] = field(default_factory=dict)
+    tolerance: float = DEFAULT_TOLERANCE
+    start_ns: int = 0
+
+    @property
+    def passed(self) -> bool:
+        """Return True when every channel is within tolerance and nothing is missing."""
+        return (self.matched > 0 and not self.missing
+                and all(d.value <= self.tolerance for d in self.worst.values()))
+
+    def describe(self) -> str:
+        """Return the one-paragraph human verdict."""
+        parts = [f'compare: {self.recorded} recorded setpoints, {self.matched} replayed for the '
+                 f'same odometry sample']
+        if self.unmatched:
+            parts.append(f'{self.unmatched} without their odometry sample in the bag (skipped)')
+        if self.missing:
+            parts.append('no replayed setpoint for ' + ', '.join(
+                f'{n} ({state})' for state, n in sorted(self.missing.items())))
+        lines = ['; '.join(parts)]
+        for name in ('course', 'turn_rate', 'gradient', 'cmd_vel'):
+            d = self.worst.get(name)
+            if d is None:
+                lines.append(f'  {name:9s}: not recorded')
+                continue
+            unit = 'rad/s' if name in ('turn_rate', 'cmd_vel') else 'rad'
+            flag = 'OK' if d.value <= self.tolerance else 'BEYOND TOLERANCE'
+            lines.append(
+                f'  {name:9s}: worst {d.value:.3g} {unit} over {d.count} at '
+                f't=+{(d.log_ns - self.start_ns) * 1e-9:.3f} s (odom stamp '
+                f'{d.odom_stamp_ns * 1e-9:.3f} s): replayed {d.replayed:.6g}, recorded '
+                f'{d.recorded:.6g}  {flag}')
+        lines.append(f'compare {"PASSED" if self.passed else "FAILED"} '
+                     f'(tolerance {self.tolerance:g})')
+        return '\n'.join(lines)
+
+    def as_dict(self) -> Dict[str, Any]:
+        """Return the result as JSON-ready values."""
+        return {
+            'passed': self.passed, 'tolerance': self.tolerance, 'recorded': self.recorded,
+            'matched': self.matched, 'unmatched': self.unmatched,
+            'missing': dict(self.missing),
+            'worst': {name: {'deviation': d.value, 'count': d.count,
+                             't_s': (d.log_ns - self.start_ns) * 1e-9,
+                             'odom_stamp_s': d.odom_stamp_ns * 1e-9,
+                             'replayed': d.replayed, 'recorded': d.recorded}
+                      for name, d in self.worst.items()},
+        }
+
+
+def _pair(records: List[_Recorded], logs: List[int], log_ns: int, max_gap_ns: int
+          ) -> Optional[_Recorded]:
+    """Return the record whose gradient log time is nearest ``log_ns`` (within the gap)."""
+    i = bisect.bisect_left(logs, log_ns)
+    best = None
+    for j in (i - 1, i):
+        if 0 <= j < len(records):
+            gap = abs(logs[j] - log_ns)
+            if gap <= max_gap_ns and (best is None or gap < abs(best.log_ns - log_ns)):
+                best = records[j]
+    return best
+
+
+def _recorded_ticks(reader: BagReader, period_ns: int) -> List[_Recorded]:
+    """Read the recorded outputs and the odometry stamps; one record per recorded gradient."""
+    odom_index: Dict[int, int] = {}
+    odom_stamps: List[int] = []
+    records: List[_Recorded] = []
+    others: List[BagMessage] = []
+    for message in reader.messages(['odom'] + list(OUTPUT_ROLES)):
+        if message.role == 'odom':
+            s = stamp_ns(message.msg.header.stamp)
+            odom_index.setdefault(s, len(odom_stamps))
+            odom_stamps.append(s)
+        elif message.role == 'gradient':
+            v = message.msg.vector
+            records.append(_Recorded(message.log_time_ns, stamp_ns(message.msg.header.stamp), -1,
+                                     (float(v.x), float(v.y))))
+        else:
+            others.append(message)
+    sorted_stamps = sorted(odom_index)
+    for rec in records:
+        index = odom_index.get(rec.odom_stamp_ns)
+        if index is None and sorted_stamps:  # float round trips elsewhere: nearest within 1 us
+            i = bisect.bisect_left(sorted_stamps, rec.odom_stamp_ns)
+            near = [sorted_stamps[j] for j in (i - 1, i) if 0 <= j < len(sorted_stamps)]
+            best = min(near, key=lambda s: abs(s - rec.odom_stamp_ns))
+            if abs(best - rec.odom_stamp_ns) <= 1000:
+                index = odom_index[best]
+        rec.odom_index = -1 if index is None else index
+    records.sort(key=lambda r: r.log_ns)
+    logs = [r.log_ns for r in records]
+    half = period_ns // 2
+    for message in others:
+        rec = _pair(records, logs, message.log_time_ns, half)
+        if rec is None:
+            continue
+        gap = abs(rec.log_ns - message.log_time_ns)
+        if message.role == 'course' and (rec.course_rad is None or gap < rec.course_gap_ns):
+            rec.course_rad, rec.course_gap_ns = float(message.msg.data), gap
+        elif message.role == 'turn_rate' and (rec.turn_rate_radps is None
+                                              or gap < rec.turn_gap_ns):
+            rec.turn_rate_radps, rec.turn_gap_ns = float(message.msg.data), gap
+        elif message.role == 'cmd_vel' and (rec.cmd is None or gap < rec.cmd_gap_ns):
+            t = message.msg.twist
+            rec.cmd, rec.cmd_gap_ns = (float(t.linear.x), float(t.angular.z)), gap
+    return records
+
+
+def _note(worst: Dict[str, Deviation], name: str, value: float, rec: _Recorded,
+          replayed: float, recorded: float) -> None:
+    """Keep the worst deviation of channel ``name``."""
+    d = worst.setdefault(name, Deviation())
+    d.count += 1
+    if not math.isfinite(value):
+        value = math.inf
+    if value > d.value or d.count == 1:
+        d.value, d.log_ns, d.odom_stamp_ns = value, rec.log_ns, rec.odom_stamp_ns
+        d.replayed, d.recorded = replayed, recorded
+
+
+def compare(reader: BagReader, params: SessionParams, *, tolerance: float = DEFAULT_TOLERANCE,
+            progress: bool = False) -> CompareResult:
+    """
+    Replay the bag once per recorded node tick and compare with the recorded outputs.
+
+    :param reader: the open bag; it must contain ``guidance/gradient``.
+    :param params: session parameters (those the node ran with, for a passing comparison).
+    :param tolerance: largest accepted deviation (rad, rad/s).
+    :param progress: show a progress bar on long bags.
+    :raises BagError: no recorded ``guidance/gradient`` topic, or the bag is unreadable.
+    """
+    if 'gradient' not in reader.topics:
+        raise BagError('--compare: the bag has no recorded guidance/gradient topic')
+    period_ns = max(1, int(round(1e9 / params.rate_hz)))
+    records = _recorded_ticks(reader, period_ns)
+    result = CompareResult(tolerance=tolerance, recorded=len(records))
+    events = [r for r in records if r.odom_index >= 0]
+    result.unmatched = len(records) - len(events)
+    session = GuidanceSession(params)
+    g = params.guidance
+    stamps = _OdomStamps()
+    odom_fed = 0
+    ev = 0
+
+    def fire(rec: _Recorded, now_ns: int) -> None:
+        res = session.tick(now_ns * 1e-9)
+        odom = session.odom
+        if res.output is None or odom is None or res.odom_stamp_s is None:
+            result.missing[res.state] += 1
+            return
+        if stamps.exact(res.odom_stamp_s) != rec.odom_stamp_ns:
+            result.missing['odometry sample rejected'] += 1
+            return
+        out = res.output
+        result.matched += 1
+        gx, gy = rec.gradient_xy
+        angle = abs(math.atan2(out.gradient_xy[0] * gy - out.gradient_xy[1] * gx,
+                               out.gradient_xy[0] * gx + out.gradient_xy[1] * gy))
+        _note(result.worst, 'gradient', angle, rec,
+              math.atan2(out.gradient_xy[1], out.gradient_xy[0]), math.atan2(gy, gx))
+        if rec.course_rad is not None:
+            _note(result.worst, 'course', abs(wrap_angle(out.course_rad - rec.course_rad)), rec,
+                  out.course_rad, rec.course_rad)
+        if rec.turn_rate_radps is not None:
+            _note(result.worst, 'turn_rate', abs(out.turn_rate_radps - rec.turn_rate_radps),
+                  rec, out.turn_rate_radps, rec.turn_rate_radps)
+        if rec.cmd is not None:
+            wz = cmd_vel_turn_rate(out.course_rad, odom.yaw_rad, out.turn_rate_radps,
+                                   params.heading_gain_per_s, g.max_turn_rate_radps)
+            dev = max(abs(wz - rec.cmd[1]), abs(g.cruise_speed_mps - rec.cmd[0]))
+            _note(result.worst, 'cmd_vel', dev, rec, wz, rec.cmd[1])
+
+    roles = [r for r in INPUT_ROLES if r in reader.topics]
+    first = True
+    with _progress(reader.message_count(roles), progress, 'compare') as bar:
+        for message in reader.messages(roles):
+            t_ns = message.log_time_ns
+            if first:
+                result.start_ns, first = t_ns, False
+            is_odom = message.role == 'odom'
+            while ev < len(events) and odom_fed > events[ev].odom_index and (
+                    t_ns > events[ev].log_ns or (is_odom and odom_fed > events[ev].odom_index)):
+                fire(events[ev], min(events[ev].log_ns, t_ns))
+                ev += 1
+            accepted = _feed(session, message)
+            if is_odom:
+                odom_fed += 1
+                stamps.note(message, accepted)
+            bar.update(1)
+    while ev < len(events):
+        if odom_fed > events[ev].odom_index:
+            fire(events[ev], events[ev].log_ns)
+        else:
+            result.unmatched += 1
+        ev += 1
+    return result
+
+
+# -- summary and plot --------------------------------------------------------------------------
+
+def _finite(value: Optional[float]) -> Optional[float]:
+    """Return ``value`` if finite, else None (JSON has no NaN)."""
+    return value if value is not None and math.isfinite(value) else None
+
+
+def summary(result: ReplayResult, params: SessionParams, bag_path: str,
+            wall_s: Optional[float] = None) -> Dict[str, Any]:
+    """
+    Build the ``--summary`` JSON object of a replay.
+
+    Keys: ``bag, method, rate_hz, duration_s, ticks, setpoints, states, min_clearance,
+    max_abs_turn_rate, mean_abs_turn_rate, sector_occupancy, time_inside_safety_zone_s,
+    time_goal_in_zone_s, path_length, distance_to_goal_end_m, rejected, wall_time_s,
+    speed_x``. ``min_clearance`` is to the obstacles as the guidance saw them (tracked sonar
+    obstacles, physical boundaries) [m]; times are bag (simulated) seconds.
+    """
+    steps = result.steps
+    period_s = 1.0 / params.rate_hz
+    rates = [abs(s.output.turn_rate_radps) for s in steps]
+    clearances = [s.clearance_m for s in steps if s.clearance_m is not None]
+    sectors = Counter(s.output.sector for s in steps)
+    path_m = 0.0
+    for (_, x0, y0), (_, x1, y1) in zip(result.path, result.path[1:]):
+        path_m += math.hypot(x1 - x0, y1 - y0)
+    duration_s = max(0.0, (result.end_ns - result.start_ns) * 1e-9)
+    out: Dict[str, Any] = {
+        'bag': bag_path,
+        'method': params.guidance.method,
+        'rate_hz': params.rate_hz,
+        'duration_s': duration_s,
+        'ticks': result.ticks,
+        'setpoints': len(steps),
+        'states': dict(sorted(result.states.items())),
+        'min_clearance': _finite(min(clearances)) if clearances else None,
+        'max_abs_turn_rate': _finite(max(rates)) if rates else None,
+        'mean_abs_turn_rate': _finite(sum(rates) / len(rates)) if rates else None,
+        'sector_occupancy': {str(k): (sectors.get(k, 0) / len(steps) if steps else 0.0)
+                             for k in (0, 1, 2, 3)},
+        'time_inside_safety_zone_s': sum(1 for s in steps if s.output.inside_zone) * period_s,
+        'time_goal_in_zone_s': sum(1 for s in steps if s.output.goal_in_zone) * period_s,
+        'path_length': path_m,
+        'distance_to_goal_end_m': _finite(steps[-1].output.distance_to_goal_m) if steps else None,
+        'rejected': dict(sorted(result.rejected.items())),
+    }
+    if wall_s is not None:
+        out['wall_time_s'] = wall_s
+        out['speed_x'] = _finite(duration_s / wall_s) if wall_s > 0.0 else None
+    return out
+
+
+def plot(result: ReplayResult, params: SessionParams, path: str, title: str) -> None:
+    """Draw the path, the safety zones and obstacles as seen, and the turn rate, to a PNG."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Ellipse
+
+    fig, (ax, ax_r) = plt.subplots(1, 2, figsize=(13, 5.5),
+                                   gridspec_kw={'width_ratios': [1.4, 1.0]})
+    for i, (_, zones, obstacles) in enumerate(result.snapshots):
+        last = i == len(result.snapshots) - 1
+        for z in zones:
+            ax.add_patch(Ellipse((z.cx_m, z.cy_m), 2 * z.a_m, 2 * z.b_m,
+                                 angle=math.degrees(z.theta_rad), fill=False,
+                                 color='tab:red' if z.merged else 'tab:orange',
+                                 alpha=0.9 if last else 0.15, lw=1.2 if last else 0.6))
+        for ob in obstacles:
+            ax.add_patch(Ellipse((ob.x_m, ob.y_m), 2 * ob.a_m, 2 * ob.b_m,
+                                 angle=math.degrees(ob.yaw_rad), color='0.3',
+                                 alpha=0.8 if last else 0.08))
+    if result.path:
+        ax.plot([p[1] for p in result.path], [p[2] for p in result.path], color='tab:blue',
+                lw=1.2, label='vehicle (odom)')
+    inside = [s for s in result.steps if s.output.inside_zone]
+    if inside:
+        ax.plot([s.x_m for s in inside], [s.y_m for s in inside], '.', color='tab:red', ms=3,
+                label='inside a safety zone')
+    if result.goal_xy is not None:
+        ax.plot(*result.goal_xy, marker='*', color='tab:green', ms=14, ls='', label='goal')
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.set_xlabel('x east [m]')
+    ax.set_ylabel('y north [m]')
+    ax.set_title(title, fontsize=10)
+    ax.legend(loc='best', fontsize=8)
+    ax.grid(alpha=0.3)
+    t0 = result.start_ns
+    ts = [(s.t_ns - t0) * 1e-9 for s in result.steps]
+    ax_r.plot(ts, [s.output.turn_rate_radps for s in result.steps], lw=1.0,
+              label='guidance/turn_rate')
+    ax_r.plot(ts, [s.cmd_wz_radps for s in result.steps], lw=0.8, alpha=0.7,
+              label='guidance/cmd_vel angular.z')
+    lim = params.guidance.max_turn_rate_radps
+    ax_r.axhline(lim, color='0.5', ls='--', lw=0.8)
+    ax_r.axhline(-lim, color='0.5', ls='--', lw=0.8)
+    ax_r.set_xlabel('bag time [s]')
+    ax_r.set_ylabel('turn rate [rad/s]')
+    ax_r.legend(loc='best', fontsize=8)
+    ax_r.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, format='png')
+    plt.close(fig)
+
+
+# -- command line ------------------------------------------------------------------------------
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose usage errors are one line on stderr and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        """Print one line naming the problem and exit with status 2."""
+        self.exit(EXIT_ERROR, f'{self.prog}: error: {one_line(message)} (see --help)\n')
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser of ``replay``."""
+    p = _Parser(
+        prog='replay',
+        description='Replay a recorded bag offline (no DDS) through the guidance, '
+                    'deterministically, on bag time at rate_hz.',
+        epilog='Exit status: 0 success, 1 --compare beyond tolerance, 2 bad input '
+               '(one line on stderr). Outputs are written to temporary files and moved into '
+               'place only when everything succeeded.')
+    p.add_argument('bag', metavar='BAG',
+                   help='rosbag2 directory (mcap or sqlite3 storage) or a bare .mcap file')
+    p.add_argument('--method', choices=METHODS,
+                   help='guidance method (overrides --params; default: the node default, '
+                        'geometric)')
+    p.add_argument('--params', metavar='FILE.yaml',
+                   help='guidance_node parameters file ("guidance_node: ros__parameters:" '
+                        'or "/**:")')
+    p.add_argument('--out', metavar='DIR',
+                   help='write the replayed guidance/* topics as a rosbag2 (mcap) directory; '
+                        'DIR must not exist')
+    p.add_argument('--with-inputs', action='store_true',
+                   help='with --out: copy the input topics too (one file for Foxglove)')
+    p.add_argument('--summary', metavar='FILE.json', help='write a JSON summary')
+    p.add_argument('--plot', metavar='FILE.png', help='draw path, zones and turn rate')
+    p.add_argument('--compare', action='store_true',
+                   help='compare with the guidance/* topics recorded in BAG; exit 1 beyond '
+                        'tolerance')
+    p.add_argument('--tolerance', type=float, default=DEFAULT_TOLERANCE,
+                   help='largest accepted --compare deviation: rad for course and gradient '
+                        'direction, rad/s for turn_rate and cmd_vel (default %(default)g)')
+    for role, flag in (('odom', 'odom'), ('obstacles', 'obstacles'), ('current', 'current'),
+                       ('goal', 'goal')):
+        p.add_argument(f'--{flag}-topic', metavar='TOPIC', dest=f'{role}_topic',
+                       help=f'{ROLE_SUFFIX_TYPE[role][1]} topic (default: the topic named '
+                            f'".../{ROLE_SUFFIX_TYPE[role][0]}")')
+    p.add_argument('--no-progress', action='store_true', help='never show a progress bar')
+    return p
+
+
+def _fail(message: str) -> int:
+    """Print one line on stderr and return the error exit status."""
+    print(f'replay: error: {one_line(message)}', file=sys.stderr)
+    return EXIT_ERROR
+
+
+def _temp_beside(path: str, suffix: str) -> str:
+    """Create an empty temporary file in the directory of ``path``; return its name."""
+    parent = os.path.dirname(os.path.abspath(path))
+    os.makedirs(parent, exist_ok=True)
+    fd, name = tempfile.mkstemp(prefix=f'.{os.path.basename(path)}.', suffix=suffix, dir=parent)
+    os.close(fd)
+    return name
+
+
+def _check_output(path: Optional[str], flag: str) -> None:
+    """Refuse an output path that is a directory or whose parent cannot be created."""
+    if path is None:
+        return
+    if os.path.isdir(path):
+        raise ReplayError(f'{flag} {path} is a directory')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``replay`` on parsed arguments; return the exit status."""
+    if not math.isfinite(args.tolerance) or args.tolerance < 0.0:
+        raise ReplayError(f'--tolerance must be a finite number >= 0 (got {args.tolerance})')
+    if args.with_inputs and not args.out:
+        raise ReplayError('--with-inputs needs --out DIR')
+    values = parameters_from_yaml(args.params) if args.params else {}
+    if args.method:
+        values['method'] = args.method
+    params = session_params(values)
+    if args.out and os.path.lexists(args.out):
+        raise ReplayError(f'--out {args.out} exists already, not overwriting')
+    _check_output(args.summary, '--summary')
+    _check_output(args.plot, '--plot')
+    overrides = {role: getattr(args, f'{role}_topic') for role in INPUT_ROLES
+                 if getattr(args, f'{role}_topic')}
+    progress = not args.no_progress
+    temps: List[str] = []
+    writer: Optional[BagWriter] = None
+    try:
+        with BagReader(args.bag, topics=overrides) as reader:
+            wall0 = time.perf_counter()
+            writer = BagWriter(args.out) if args.out else None
+            result = replay(reader, params, writer=writer, with_inputs=args.with_inputs,
+                            progress=progress)
+            wall_s = time.perf_counter() - wall0
+            cmp_result = (compare(reader, params, tolerance=args.tolerance, progress=progress)
+                          if args.compare else None)
+        info = summary(result, params, str(args.bag), wall_s)
+        if cmp_result is not None:
+            info['compare'] = cmp_result.as_dict()
+        summary_tmp = plot_tmp = None
+        if args.summary:
+            summary_tmp = _temp_beside(args.summary, '.json')
+            temps.append(summary_tmp)
+            with open(summary_tmp, 'w', encoding='utf-8') as stream:
+                json.dump(info, stream, indent=2, allow_nan=False)
+                stream.write('\n')
+        if args.plot:
+            plot_tmp = _temp_beside(args.plot, '.png')
+            temps.append(plot_tmp)
+            plot(result, params, plot_tmp,
+                 f'replay of {Path(args.bag).name} ({params.guidance.method})')
+        if writer is not None:
+            writer.close()
+            writer = None
+        if summary_tmp:
+            os.replace(summary_tmp, args.summary)
+            temps.remove(summary_tmp)
+        if plot_tmp:
+            os.replace(plot_tmp, args.plot)
+            temps.remove(plot_tmp)
+    finally:
+        if writer is not None:
+            writer.abort()
+        for name in temps:
+            try:
+                os.unlink(name)
+            except OSError:
+                pass
+    speed = info.get('speed_x')
+    print(f'replay: {info["setpoints"]} setpoints in {info["ticks"]} ticks from '
+          f'{info["duration_s"]:.1f} s of bag ({params.guidance.method}, '
+          f'{params.rate_hz:g} Hz) in {wall_s:.2f} s'
+          + (f' ({speed:.0f}x real time)' if speed else ''))
+    if cmp_result is not None:
+        print(cmp_result.describe())
+        return EXIT_OK if cmp_result.passed else EXIT_COMPARE_FAILED
+    return EXIT_OK
+
+
+def main(argv: Optional[Iterable[str]] = None) -> int:
+    """Entry point of ``replay``."""
+    parser = build_parser()
+    args = parser.parse_args(None if argv is None else list(argv))
+    try:
+        return run(args)
+    except (BagError, ReplayError) as err:
+        return _fail(str(err))
+    except KeyboardInterrupt:
+        print('replay: interrupted', file=sys.stderr)
+        return 130
+    except OSError as err:
+        return _fail(f'{err.filename or ""}: {err.strerror or err}')
+    except Exception as err:  # noqa: B902 - last resort: one line, never a traceback
+        return _fail(f'{type(err).__name__}: {err}')
+
+
+if __name__ == '__main__':
+    sys.exit(main())
