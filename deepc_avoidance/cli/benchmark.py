@@ -544,13 +544,13 @@ def run_perf(methods: Sequence[str], loop_scenario: Optional[Scenario], *,
     bar = _progress(total, not progress)
     try:
         for m in methods:
-            loop = None
+            loop: Optional[Dict[str, Any]] = None
             if loop_scenario is not None:
                 loop = loop_speed(loop_scenario, m)
                 loops.append(loop)
                 bar.update(1)
             for n in PERF_OBSTACLES:
-                row = perf_row(n, m)
+                row = perf_row(n, m, steps=PERF_STEPS)
                 row['loop_sim_s_per_wall_s'] = loop['sim_s_per_wall_s'] if loop else None
                 rows.append(row)
                 bar.update(1)
@@ -586,7 +586,10 @@ def _find_loop_scenario(scenarios: Sequence[Scenario]) -> Optional[Scenario]:
 
 
 def _main(argv: Optional[Sequence[str]]) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:        # --help (0) or a bad argument (2, message already printed)
+        return int(e.code or 0)
     methods = list(dict.fromkeys(args.method)) or list(BENCHMARK_METHODS)
     for path in (args.json, args.markdown, args.plot):
         if path and os.path.isdir(path):

@@ -1,0 +1,164 @@
+"""Tests of the benchmark CLI (deepc_avoidance.cli.benchmark), offline, no DDS."""
+
+import json
+import math
+import os
+
+from deepc_avoidance.cli import benchmark
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SCENARIOS = os.path.join(HERE, '..', 'config', 'scenarios')
+FILES = [os.path.join(SCENARIOS, 'single_circle.yaml'),
+         os.path.join(SCENARIOS, 'symmetric_axis.yaml')]
+RANDOM_N = 20
+
+
+def _run(args, capsys):
+    code = benchmark.main(list(args) + ['--no-progress'])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _check_schema(row):
+    for key in benchmark.CONTRACT_FIELDS + benchmark.EXTRA_FIELDS:
+        assert key in row, key
+    assert isinstance(row['scenario'], str) and row['method'] in benchmark.BENCHMARK_METHODS
+    assert isinstance(row['reached'], bool) and isinstance(row['collision'], bool)
+    assert isinstance(row['steps'], int) and row['steps'] > 0
+    for key in ('min_clearance', 'path_length', 'max_abs_turn_rate', 'mean_abs_turn_rate',
+                'mean_step_us', 'p99_step_us', 'chatter_per_min', 'duration'):
+        assert isinstance(row[key], float) and math.isfinite(row[key]), key
+    assert row['time_to_goal'] is None if not row['reached'] else row['time_to_goal'] > 0.0
+    assert isinstance(row['side_switches'], int) and isinstance(row['near_misses'], int)
+    assert row['failure'] is None or isinstance(row['failure'], str)
+    assert (row['failure'] is None) == (row['reached'] and not row['collision'])
+    assert 0.0 <= row['max_abs_turn_rate'] <= row['max_turn_rate'] + 1e-9
+    assert row['mean_abs_turn_rate'] <= row['max_abs_turn_rate'] + 1e-12
+    assert row['path_length'] > 0.0
+
+
+def _strip(row):
+    return {k: v for k, v in row.items() if k not in benchmark.TIMING_FIELDS}
+
+
+@pytest.fixture(scope='module')
+def random_rows(tmp_path_factory):
+    path = tmp_path_factory.mktemp('bench') / 'random.json'
+    code = benchmark.main(['--random', str(RANDOM_N), '--seed', '0', '--method', 'geometric',
+                           '--json', str(path), '--no-progress', '--workers', '2'])
+    assert code == 0
+    return json.loads(path.read_text())
+
+
+def test_two_scenario_files_all_rows_and_schema(tmp_path, capsys):
+    path = tmp_path / 'out' / 'rows.json'
+    md = tmp_path / 'rows.md'
+    code, out, _ = _run(['--scenario', FILES[0], '--scenario', FILES[1],
+                         '--method', 'geometric', 'dipole', '--method', 'geometric_2005',
+                         '--json', str(path), '--markdown', str(md)], capsys)
+    assert code == 0
+    rows = json.loads(path.read_text())
+    assert [(r['scenario'], r['method']) for r in rows] == [
+        (s, m) for s in ('single_circle', 'symmetric_axis')
+        for m in ('geometric', 'dipole', 'geometric_2005')]
+    for r in rows:
+        _check_schema(r)
+        assert r['seed'] is None and r['max_turn_rate'] == 0.1
+    geo = {r['scenario']: r for r in rows if r['method'] == 'geometric'}
+    assert all(r['reached'] and not r['collision'] for r in geo.values())
+    assert geo['symmetric_axis']['side_switches'] == 0
+    assert 'symmetric_axis' in out and 'summary per method' in out
+    assert md.read_text().startswith('| scenario |')
+    assert not [f for f in os.listdir(path.parent) if f.startswith('.')]   # no temp files
+
+
+def test_random_suite_schema_and_geometric_collision_free(random_rows):
+    assert [r['scenario'] for r in random_rows] == [f'random_{i}' for i in range(RANDOM_N)]
+    assert [r['seed'] for r in random_rows] == list(range(RANDOM_N))
+    for r in random_rows:
+        _check_schema(r)
+        assert not r['collision'], (r['scenario'], r['failure'])
+
+
+def test_identical_seeds_give_identical_rows(random_rows, tmp_path, capsys):
+    path = tmp_path / 'again.json'
+    code, _, _ = _run(['--random', '3', '--seed', '4', '--method', 'geometric',
+                       '--json', str(path), '--workers', '1'], capsys)
+    assert code == 0
+    again = json.loads(path.read_text())
+    assert [_strip(r) for r in again] == [_strip(r) for r in random_rows[4:7]]
+
+
+def test_vehicle_turn_rate_override(tmp_path, capsys):
+    path = tmp_path / 'fast.json'
+    code, _, _ = _run(['--scenario', FILES[1], '--method', 'dipole', '--vehicle-turn-rate',
+                       '0.5', '--json', str(path)], capsys)
+    assert code == 0
+    (row,) = json.loads(path.read_text())
+    assert row['max_turn_rate'] == 0.5
+    # on the symmetry axis the dipole asks for more than the default limit of 0.1 rad/s
+    assert 0.1 < row['max_abs_turn_rate'] <= 0.5
+
+
+def test_failure_reason_for_an_unreachable_run(tmp_path, capsys):
+    path = tmp_path / 'short.json'
+    code, out, _ = _run(['--scenario', FILES[0], '--method', 'geometric', '--max-time', '20',
+                         '--json', str(path)], capsys)
+    assert code == 0
+    (row,) = json.loads(path.read_text())
+    assert not row['reached'] and row['failure'].startswith('goal not reached')
+    assert 'failures: 1' in out
+
+
+@pytest.mark.parametrize('args, words', [
+    (['--method', 'nope'], 'invalid choice'),
+    (['--scenario', 'does/not/exist.yaml'], 'does/not/exist.yaml'),
+    (['--random', '0'], '--random'),
+    (['--seed', '3'], '--seed needs --random'),
+    (['--vehicle-turn-rate', '-1', '--random', '1'], '--vehicle-turn-rate'),
+])
+def test_bad_arguments_exit_2_with_one_line(args, words, tmp_path, capsys):
+    path = tmp_path / 'never.json'
+    code, out, err = _run(args + ['--json', str(path)], capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and words in err
+    assert not path.exists()
+
+
+def test_bad_scenario_file_names_the_key(tmp_path, capsys):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('vehicle: {}\ngoal: {x: 1.0, y: 0.0}\nwrong_key: 1\n')
+    code, _, err = _run(['--scenario', str(bad)], capsys)
+    assert code == 2 and 'wrong_key' in err and len(err.strip().splitlines()) == 1
+
+
+def test_perf_rows(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(benchmark, 'PERF_OBSTACLES', (1, 10))
+    monkeypatch.setattr(benchmark, 'PERF_STEPS', 50)
+    path = tmp_path / 'perf.json'
+    code, out, _ = _run(['--perf', '--method', 'geometric', '--scenario', FILES[0],
+                         '--json', str(path)], capsys)
+    assert code == 0
+    rows = json.loads(path.read_text())
+    assert [r['obstacles'] for r in rows] == [1, 10]
+    for r in rows:
+        for key in benchmark.PERF_FIELDS:
+            assert isinstance(r[key], (int, float)) and r[key] > 0
+        assert r['p99_step_us'] >= r['mean_step_us'] * 0.5 and r['steps'] == 50
+        assert r['loop_sim_s_per_wall_s'] > 0.0
+    assert 'sim s / wall s' in out
+
+
+def test_perf_obstacles_are_clear_of_start_and_goal():
+    import numpy as np
+    obs = benchmark.perf_obstacles(200, np.random.default_rng(1), 1000.0, [(-500.0, 0.0)])
+    assert len(obs) == 200 and len({o.key for o in obs}) == 200
+    assert all(math.hypot(o.x_m + 500.0, o.y_m) >= o.a_m + 40.0 for o in obs)
+
+
+def test_plot_names():
+    assert benchmark.plot_names('out/p.png', ['a']) == {'a': ('out/p.png',
+                                                              'out/p_turn_rate.png')}
+    names = benchmark.plot_names('out/p.png', ['a', 'b'])
+    assert names['b'] == ('out/p_b.png', 'out/p_b_turn_rate.png')
