@@ -54,10 +54,16 @@ def random_rows(tmp_path_factory):
 def test_two_scenario_files_all_rows_and_schema(tmp_path, capsys):
     path = tmp_path / 'out' / 'rows.json'
     md = tmp_path / 'rows.md'
+    png = tmp_path / 'plots' / 'p.png'
     code, out, _ = _run(['--scenario', FILES[0], '--scenario', FILES[1],
                          '--method', 'geometric', 'dipole', '--method', 'geometric_2005',
-                         '--json', str(path), '--markdown', str(md)], capsys)
+                         '--json', str(path), '--markdown', str(md), '--plot', str(png)],
+                        capsys)
     assert code == 0
+    assert sorted(os.listdir(png.parent)) == [
+        'p_single_circle.png', 'p_single_circle_turn_rate.png', 'p_symmetric_axis.png',
+        'p_symmetric_axis_turn_rate.png']
+    assert all((png.parent / f).read_bytes()[:4] == b'\x89PNG' for f in os.listdir(png.parent))
     rows = json.loads(path.read_text())
     assert [(r['scenario'], r['method']) for r in rows] == [
         (s, m) for s in ('single_circle', 'symmetric_axis')

@@ -436,7 +436,13 @@ def plot_names(path: str, scenario_names: Sequence[str]) -> Dict[str, Tuple[str,
 
 
 def write_plots(path: str, trajectories: Sequence[Dict[str, Any]]) -> List[str]:
-    """Draw the paths and turn-rate PNGs (atomically); return the files written."""
+    """
+    Draw the paths and turn-rate PNGs per scenario (``deepc_avoidance.plotting``, atomic).
+
+    The paths are drawn over the true obstacles (movers at their final position), the n L
+    safety zones around them and, dotted, the zones the ``geometric`` guidance (else the first
+    method) had built at its last tick. Returns the files written.
+    """
     from deepc_avoidance import plotting
     by_scenario: Dict[str, List[Dict[str, Any]]] = {}
     for tr in trajectories:
@@ -444,19 +450,17 @@ def write_plots(path: str, trajectories: Sequence[Dict[str, Any]]) -> List[str]:
     names = plot_names(path, list(by_scenario))
     written = []
     for name, runs in by_scenario.items():
-        for target, draw in zip(names[name], (plotting.plot_paths, plotting.plot_turn_rates)):
-            directory = os.path.dirname(os.path.abspath(target))
-            os.makedirs(directory, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=directory, suffix='.png')
-            os.close(fd)
-            try:
-                draw(runs, tmp)
-                os.replace(tmp, target)
-            except BaseException:
-                if os.path.exists(tmp):
-                    os.unlink(tmp)
-                raise
-            written.append(target)
+        scenario = runs[0]['scenario']
+        zone_run = next((r for r in runs if r['method'] == 'geometric'), runs[0])
+        paths_png, rate_png = names[name]
+        written.append(plotting.plot_paths(
+            paths_png, {r['method']: (r['x_m'], r['y_m']) for r in runs}, scenario=scenario,
+            zones=zone_run['zones'],
+            title=f'{name}: paths (dotted: {zone_run["method"]} zones at its last tick)'))
+        written.append(plotting.plot_turn_rates(
+            rate_png, {r['method']: (r['tick_t_s'], r['turn_rate_radps']) for r in runs},
+            max_turn_rate_radps=scenario.vehicle.max_turn_rate,
+            title=f'{name}: turn-rate setpoint r'))
     return written
 
 
