@@ -19,12 +19,24 @@ lateral offset e = (x_goal - x_c)/|x_goal - x_c| x (x_veh - x_c) when the zone i
 (from the velocity when e == 0, counter-clockwise side when both are 0) and changes only when the
 vehicle is more than ``side_hysteresis_m`` beyond the axis on the other side. The tangent of
 sector 1 is taken on the remembered side. Memory is cleared by ``reset()`` and when the goal
-moves. Field pictures (``field``) have no memory: each point uses the side it lies on.
+moves. A zone that contains the goal never changes side: the vehicle circles it on its boundary
+(goal inside a safety zone: detected, reported, bounded, no oscillation). Field pictures
+(``field``) have no memory: each point uses the side it lies on.
 
 Reference turning rate r (the paper's r, §3): the rate of change of the course setpoint along
-the vehicle's motion, r = d psi / dt = grad(psi) . v, computed from the field by a central
-difference of the course at x_veh +- delta v/|v| (delta = ``FD_STEP_M``) with the same passing
-sides, then saturated at +-max_turn_rate.
+the vehicle's motion on its gradient line, r = |v| d psi / ds, where s is the arc length along G
+through the vehicle position and |v| the speed over ground. It is computed from the field (not by
+differencing published setpoints) as a central difference of the course at x_veh +- delta G
+(delta = ``FD_STEP_M``) with the same passing sides, then saturated at +-max_turn_rate.
+Along a tangent or a goal ray r = 0; along a zone boundary r = |v| / curvature radius; so the
+flyable zones of ``geometric`` bound r by the design turn rate. (The derivative along the
+vehicle's actual heading is not used: next to a zone boundary the tangent field's derivative
+across the lines grows as 1 / tangent length, so any heading error would show up as a spike.)
+
+Scalar hot path: ``step`` evaluates one point at a time in plain float arithmetic
+(``fields.zone_field_point``), because numpy's per-call overhead dominates for a single
+position; ``field`` evaluates grids with the vectorised ``fields.zone_field``. The tests check
+that both give the same gradients.
 """
 
 from __future__ import annotations
@@ -252,7 +264,9 @@ class Guidance:
             else:
                 v_lat = ax * vy - ay * vx
                 side = -1.0 if v_lat < -1e-9 else 1.0
-        elif side * e < -self._params.side_hysteresis_m:
+        elif (side * e < -self._params.side_hysteresis_m
+              and radial_distance_point(goal[0], goal[1], self._za.rows[i]) >= 0.0):
+            # (A zone that contains the goal keeps its side: the vehicle loiters around it.)
             side = -side
         self._sides[key] = side
         return side

@@ -99,7 +99,10 @@ def zone_field(method: str, points: np.ndarray, goal: np.ndarray, za: ZoneArrays
         alpha = np.where(rho < 1.0, 0.0, alpha)
     elif method == 'geometric':
         r_in = np.maximum(1.0 - width_t, MIN_INNER_RING_FRACTION)
-        alpha = np.clip((rho - r_in) / (1.0 - r_in), 0.0, 1.0)                 # eq. (5), inside
+        with np.errstate(divide='ignore', invalid='ignore'):
+            alpha = np.where(r_in < 1.0 - 1e-12,
+                             np.clip((rho - r_in) / (1.0 - r_in), 0.0, 1.0),    # eq. (5), inside
+                             (rho >= 1.0).astype(float))
     else:
         raise ValueError(f'unknown method {method!r}')
     g_t = eq.blend(alpha, g_out, radial)
@@ -192,7 +195,10 @@ def zone_field_point(method: str, px: float, py: float, gx: float, gy: float, cx
             alpha = 1.0
     elif method == 'geometric':
         r_in = max(1.0 - width_t, MIN_INNER_RING_FRACTION)
-        alpha = min(max((rho - r_in) / (1.0 - r_in), 0.0), 1.0)  # eq. (5), inside
+        if r_in < 1.0 - 1e-12:
+            alpha = min(max((rho - r_in) / (1.0 - r_in), 0.0), 1.0)  # eq. (5), inside
+        else:
+            alpha = 1.0 if rho >= 1.0 else 0.0
     else:
         raise ValueError(f'unknown method {method!r}')
     wx = alpha * ox + (1.0 - alpha) * rx

@@ -2,17 +2,19 @@
 
 Pipeline, run when the obstacle set, the current or the parameters change (not every step):
 
-1. **Enlargement (§2.1).** The physical ellipse (a, b) becomes the safety zone (a + n L, b + n L).
-   For a circle this is exact; for an ellipse the zone contains every point within n L of the
-   obstacle (the distance between the two confocal-free nested ellipses is smallest at the
-   vertices, where it is n L).
+1. **Enlargement (§2.1).** A circle of radius r becomes the circle r + n L. An ellipse (a, b)
+   becomes the smallest coaxial ellipse with semi-axis a + n L that contains every point within
+   n L of the obstacle (``enlarge``; (a + n L, b + n L) would not: for a thin ellipse the gap
+   shrinks below n L between the vertices).
 2. **Deformation (§2.3, eqs. 6-9).** v_res = v_obst - v_current, v_rel = |v_res| / v_cruise.
    For a circle of radius R, eq. (7) stretches it to a = R (1 + v_rel) along v_res and
    b = R sqrt(1 + v_rel) across, and eq. (9) shifts its centre by R v_rel along v_res. An obstacle
    that is already an ellipse gets the same linear stretch M = (1 + v_rel) u u^T +
    sqrt(1 + v_rel) (I - u u^T) (u = v_res / |v_res|) applied to its shape, and its centre is
    shifted by h v_rel u, where h is the zone's half-width along u (its support function): both
-   reduce exactly to eqs. (7) and (9) for a circle. v_rel is capped at ``MAX_V_REL``.
+   reduce exactly to eqs. (7) and (9) for a circle, whose stretched zone contains the static
+   one. A tilted ellipse's stretched zone may miss a sliver of the static one; it is then grown
+   about its centre until it contains it. v_rel is capped at ``MAX_V_REL``.
 3. **Flyable shaping (method ``geometric`` only).** A vehicle that follows the boundary of a zone
    at cruise speed v turns at v / kappa_radius; the smallest curvature radius of an ellipse
    a >= b is b^2 / a (at the ends of the major axis). Every zone whose b^2 / a is below
@@ -53,9 +55,30 @@ def _canonical(a: float, b: float, theta: float) -> Tuple[float, float, float]:
 
 
 def enlarge(obstacle: Obstacle, margin_m: float) -> SafetyZone:
-    """§2.1: the safety zone of an obstacle, enlarged by n L = ``margin_m``."""
-    a, b, theta = _canonical(obstacle.a_m + margin_m, obstacle.b_m + margin_m, obstacle.yaw_rad)
-    return SafetyZone(obstacle.key, float(obstacle.x_m), float(obstacle.y_m), a, b, theta)
+    """§2.1: the safety zone of an obstacle, enlarged by n L = ``margin_m``.
+
+    The set of points within ``margin_m`` of an ellipse (its offset curve) is not an ellipse;
+    the zone is the ellipse with the same centre and axes, semi-axis A = a + margin (the offset
+    curve's extent along a) and the smallest B that contains the offset curve, found on 256
+    boundary samples and at least the curvature condition at the a vertex (B^2 / A >=
+    b^2 / a + margin). For a circle this is exactly r + margin.
+    """
+    a, b, theta = _canonical(obstacle.a_m, obstacle.b_m, obstacle.yaw_rad)
+    big_a = a + margin_m
+    if a - b <= 1e-9 * a or margin_m <= 0.0:
+        big_b = b + margin_m
+    else:
+        t = np.linspace(0.0, 0.5 * np.pi, 256)
+        x, y = a * np.cos(t), b * np.sin(t)
+        nx, ny = b * np.cos(t), a * np.sin(t)              # outward normal (unnormalised)
+        nn = np.hypot(nx, ny)
+        ox, oy = x + margin_m * nx / nn, y + margin_m * ny / nn
+        ok = ox * ox < big_a * big_a * (1.0 - 1e-9)
+        need = np.sqrt(oy[ok] ** 2 / (1.0 - ox[ok] ** 2 / big_a ** 2))
+        vertex = np.sqrt(big_a * (b * b / a + margin_m))
+        big_b = float(max(np.max(need, initial=b + margin_m), vertex)) * (1.0 + 1e-4)
+    a2, b2, theta2 = _canonical(big_a, big_b, theta)
+    return SafetyZone(obstacle.key, float(obstacle.x_m), float(obstacle.y_m), a2, b2, theta2)
 
 
 def deform(zone: SafetyZone, v_obst: Tuple[float, float], v_current: Tuple[float, float],
@@ -78,8 +101,17 @@ def deform(zone: SafetyZone, v_obst: Tuple[float, float], v_current: Tuple[float
     half_width = float(np.sqrt(u @ shape @ u))                              # support along u
     centre = np.array([zone.cx_m, zone.cy_m]) + half_width * v_rel * u      # eq. (9), general
     a, b, theta = _canonical(a, b, theta)
-    return SafetyZone(zone.key, float(centre[0]), float(centre[1]), a, b, theta,
-                      zone.members, zone.member_zones)
+    # For a circle the stretched zone contains the static one (they touch at the back); for a
+    # tilted ellipse it may miss a sliver, so grow it about its centre until it contains it.
+    grown = SafetyZone(zone.key, float(centre[0]), float(centre[1]), a, b, theta,
+                       zone.members, zone.member_zones)
+    x = eq.to_display_space(_boundary(zone, 96), centre, theta, a, b)
+    scale = float(np.sqrt(np.max(np.sum(x * x, axis=-1))))
+    if scale > 1.0 + 1e-9:
+        scale *= 1.001        # covers the boundary between the 96 samples
+        grown = SafetyZone(zone.key, grown.cx_m, grown.cy_m, a * scale, b * scale, theta,
+                           zone.members, zone.member_zones)
+    return grown
 
 
 def shape_flyable(zone: SafetyZone, rho_min_m: float) -> SafetyZone:

@@ -1,0 +1,239 @@
+"""Tests of the paper's equations, the zone pipeline and the enclosing ellipse (analytic oracles)."""
+
+import math
+
+from deepc_avoidance.geometry import equations as eq
+from deepc_avoidance.geometry.ellipse_fit import Ellipse, min_enclosing_ellipse
+from deepc_avoidance.geometry.zones import (deform, enlarge, overlap_groups, shape_flyable,
+                                            zone_polygon, ZoneBuilder, zones_overlap)
+from deepc_avoidance.types import GuidanceParams, Obstacle, SafetyZone
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
+
+settings.register_profile('ci', derandomize=True, max_examples=150, deadline=None)
+settings.load_profile('ci')
+
+finite = st.floats(-500.0, 500.0, allow_nan=False)
+positive = st.floats(0.5, 80.0, allow_nan=False)
+angle = st.floats(-math.pi, math.pi, allow_nan=False)
+
+
+def test_dipole_charge_eq1():
+    assert eq.dipole_charge(10.0, 90.0) == pytest.approx(0.1)
+
+
+def test_dipole_stagnation_point_lies_on_the_circle():
+    # With q = R / (R + D) the field vanishes at distance R behind the obstacle (§2.1).
+    r, d = 20.0, 100.0
+    q = eq.dipole_charge(r, d)
+    x_obst, x_goal = np.array([0.0, 0.0]), np.array([d, 0.0])
+    e = eq.dipole_gradient(np.array([-r, 0.0]), x_obst, x_goal, np.array(q))
+    assert np.linalg.norm(e) < 1e-12
+    e_in = eq.dipole_gradient(np.array([-0.9 * r, 0.0]), x_obst, x_goal, np.array(q))
+    assert e_in[0] < 0.0          # inside the stagnation point the line leaves backwards
+
+
+def test_goal_gradient_points_to_goal_eq4_sign_corrected():
+    g = eq.goal_gradient(np.array([0.0, 0.0]), np.array([3.0, 4.0]))
+    assert np.allclose(g, [0.6, 0.8])
+
+
+@given(st.floats(1.01, 50.0), angle, st.sampled_from([-1.0, 1.0]))
+def test_tangent_gradient_touches_unit_circle(rho, phi, circ):
+    x = rho * np.array([math.cos(phi), math.sin(phi)])
+    g = eq.tangent_gradient(x, np.array(circ))
+    # The ray x + t g touches the unit circle: its closest distance to the origin is 1.
+    t = -np.dot(x, g)
+    closest = x + t * g
+    assert t > 0.0
+    assert np.linalg.norm(closest) == pytest.approx(1.0, abs=1e-9)
+    # Circulation: counter-clockwise (+1) passes with the centre on the left.
+    assert np.sign(eq.cross(g, -x)) == circ
+
+
+def test_tangent_gradient_is_continuous_at_the_boundary():
+    x = np.array([1.0 + 1e-9, 0.0])
+    assert np.allclose(eq.tangent_gradient(x, np.array(1.0)), [0.0, 1.0], atol=1e-4)
+    assert np.allclose(eq.tangent_gradient(x, np.array(-1.0)), [0.0, -1.0], atol=1e-4)
+
+
+@given(finite, finite, finite, finite, angle, positive, positive)
+def test_display_space_round_trip_is_identity(x, y, cx, cy, theta, a, b):
+    p = np.array([x, y])
+    c = np.array([cx, cy])
+    pt = eq.to_display_space(p, c, theta, a, b)
+    assert np.allclose(eq.point_from_display_space(pt, c, theta, a, b), p, atol=1e-9)
+
+
+@given(angle, positive, positive, st.floats(1.2, 10.0), angle, st.sampled_from([-1.0, 1.0]))
+def test_affine_map_keeps_tangency_for_ellipses(theta, a, b, rho, phi, circ):
+    # A tangent to the unit circle maps (eqs. 13-14) to a tangent of the ellipse.
+    c = np.array([10.0, -5.0])
+    x_t = rho * np.array([math.cos(phi), math.sin(phi)])
+    g_t = eq.tangent_gradient(x_t, np.array(circ))
+    x = eq.point_from_display_space(x_t, c, theta, a, b)
+    g = eq.from_display_space(g_t, theta, a, b)
+    ts = np.linspace(0.0, 4.0 * rho * max(a, b), 4000)
+    ray = x[None, :] + ts[:, None] * g[None, :]
+    r = np.linalg.norm(eq.to_display_space(ray, c, theta, a, b), axis=-1)
+    assert r.min() == pytest.approx(1.0, abs=2e-3)      # touches, never crosses
+    assert r.min() > 1.0 - 2e-3
+
+
+def test_ring_weight_eq5_and_zero_width():
+    rho = np.array([0.5, 1.0, 1.5, 2.0, 3.0])
+    assert np.allclose(eq.ring_weight(rho, 1.0, 2.0), [0.0, 0.0, 0.5, 1.0, 1.0])
+    assert np.allclose(eq.ring_weight(rho, 1.0, 1.0), [0.0, 1.0, 1.0, 1.0, 1.0])
+
+
+def test_switching_weight_eqs16_17():
+    dl = np.array([-20.0, -10.0, 0.0, 5.0, 10.0, 30.0])
+    assert np.allclose(eq.switching_weight(dl, 10.0), [0.0, 0.0, 0.5, 0.75, 1.0, 1.0])
+
+
+def test_d_line_is_signed_distance_to_bisector_for_centre_distances():
+    # Eq. (15) with centre distances is exactly the distance to the perpendicular bisector.
+    m, n = np.array([0.0, 0.0]), np.array([10.0, 0.0])
+    for x in (np.array([2.0, 7.0]), np.array([6.0, -3.0]), np.array([5.0, 100.0])):
+        dl = eq.d_line(np.linalg.norm(x - m), np.linalg.norm(x - n), 10.0)
+        assert dl == pytest.approx(5.0 - x[0])
+
+
+@pytest.mark.parametrize('n', [4, 8, 16, 32])
+def test_circumscribing_polygon_edges_touch_unit_circle(n):
+    s = eq.circumscribing_polygon(n)
+    assert np.allclose(np.linalg.norm(s, axis=1), 1.0 / math.cos(math.pi / n))
+    mids = 0.5 * (s + np.roll(s, -1, axis=0))
+    assert np.allclose(np.linalg.norm(mids, axis=1), 1.0)        # edges tangent at midpoints
+    with pytest.raises(ValueError):
+        eq.circumscribing_polygon(6)
+
+
+def test_enlarge_and_deform_a_circle_follow_eqs_7_and_9():
+    ob = Obstacle.circle('1', 100.0, 50.0, 8.4, vx_mps=0.0, vy_mps=-1.0)
+    z = enlarge(ob, 11.6)
+    assert (z.a_m, z.b_m) == (20.0, 20.0)
+    zd = deform(z, (ob.vx_mps, ob.vy_mps), (0.0, 0.0), 2.0)
+    v_rel = 0.5
+    assert zd.a_m == pytest.approx(20.0 * (1 + v_rel))
+    assert zd.b_m == pytest.approx(20.0 * math.sqrt(1 + v_rel))
+    assert abs(math.cos(zd.theta_rad)) == pytest.approx(0.0, abs=1e-9)   # along -y
+    assert (zd.cx_m, zd.cy_m) == pytest.approx((100.0, 50.0 - 20.0 * v_rel))
+
+
+def test_current_stretches_the_zone_against_the_flow_eq6():
+    z = enlarge(Obstacle.circle('1', 0.0, 0.0, 10.0), 10.0)
+    zd = deform(z, (0.0, 0.0), (1.0, 0.0), 2.0)      # v_res = -v_current = (-1, 0)
+    assert zd.cx_m == pytest.approx(-10.0)
+    assert zd.a_m == pytest.approx(30.0)
+
+
+@given(st.floats(1.0, 30.0), st.floats(0.2, 1.0), angle, angle, st.floats(0.05, 3.0))
+def test_deformed_ellipse_contains_the_static_zone(a, ratio, yaw, vdir, speed):
+    ob = Obstacle('e', 0.0, 0.0, a, a * ratio, yaw)
+    z = enlarge(ob, 5.0)
+    zd = deform(z, (speed * math.cos(vdir), speed * math.sin(vdir)), (0.0, 0.0), 2.0)
+    t = np.linspace(0, 2 * math.pi, 200, endpoint=False)
+    ring = eq.point_from_display_space(np.stack([np.cos(t), np.sin(t)], -1) * 0.999,
+                                       np.array([z.cx_m, z.cy_m]), z.theta_rad, z.a_m, z.b_m)
+    inside = np.linalg.norm(eq.to_display_space(ring, np.array([zd.cx_m, zd.cy_m]),
+                                                zd.theta_rad, zd.a_m, zd.b_m), axis=-1)
+    assert np.all(inside <= 1.0 + 1e-9)
+
+
+def test_enlarged_ellipse_keeps_the_safety_margin():
+    # The zone (a + m, b + m) keeps every boundary point at least m from the obstacle.
+    ob = Obstacle('e', 0.0, 0.0, 40.0, 8.0, 0.3)
+    z = enlarge(ob, 11.6)
+    t = np.linspace(0, 2 * math.pi, 2000, endpoint=False)
+    circle = np.stack([np.cos(t), np.sin(t)], -1)
+    zone_pts = eq.point_from_display_space(circle, np.zeros(2), z.theta_rad, z.a_m, z.b_m)
+    ob_pts = eq.point_from_display_space(circle, np.zeros(2), ob.yaw_rad, ob.a_m, ob.b_m)
+    dmin = np.min(np.linalg.norm(zone_pts[:, None, :] - ob_pts[None, :, :], axis=-1))
+    assert dmin >= 11.6 - 1e-2
+
+
+def test_flyable_shaping_reaches_the_curvature_radius():
+    rho_min = 20.0
+    small = shape_flyable(SafetyZone('s', 0, 0, 12.0, 12.0, 0.0), rho_min)
+    assert (small.a_m, small.b_m) == (20.0, 20.0)
+    thin = shape_flyable(SafetyZone('t', 0, 0, 60.0, 10.0, 0.2), rho_min)
+    assert thin.b_m ** 2 / thin.a_m == pytest.approx(rho_min)
+    assert thin.a_m == 60.0 and thin.b_m > 10.0
+    big = SafetyZone('b', 0, 0, 40.0, 35.0, 0.0)
+    assert shape_flyable(big, rho_min) is big
+
+
+def test_overlap_groups_are_transitive():
+    zones = [SafetyZone(str(i), 30.0 * i, 0.0, 20.0, 20.0, 0.0) for i in range(3)]
+    zones.append(SafetyZone('far', 500.0, 0.0, 20.0, 20.0, 0.0))
+    groups = overlap_groups(zones)
+    assert sorted(map(len, groups)) == [1, 3]
+    assert not zones_overlap(zones[0], zones[3])
+
+
+def test_merged_zone_contains_every_member_zone():
+    params = GuidanceParams(method='geometric_2005')
+    obs = [Obstacle.circle('a', 0.0, 0.0, 10.0), Obstacle.circle('b', 30.0, 5.0, 8.0),
+           Obstacle('c', 55.0, 0.0, 15.0, 5.0, 0.7)]
+    zones = ZoneBuilder().build(obs, (0.0, 0.0), params)
+    assert len(zones) == 1 and zones[0].merged
+    common = zones[0]
+    assert set(common.members) == {'a', 'b', 'c'}
+    ell = Ellipse(common.cx_m, common.cy_m, common.a_m, common.b_m, common.theta_rad)
+    for member in common.member_zones:
+        assert np.all(ell.contains(zone_polygon(member, 16)))      # polygon, hence the zone
+
+
+def test_flyable_merging_repeats_until_no_overlap():
+    params = GuidanceParams(method='geometric')
+    obs = [Obstacle.circle(str(i), 35.0 * i, 0.0, 4.0) for i in range(4)]
+    obs.append(Obstacle.circle('x', 70.0, 60.0, 4.0))
+    zones = ZoneBuilder().build(obs, (0.0, 0.0), params)
+    for i in range(len(zones)):
+        assert zones[i].b_m ** 2 / zones[i].a_m >= params.min_curvature_radius_m - 1e-9
+        for j in range(i + 1, len(zones)):
+            assert not zones_overlap(zones[i], zones[j])
+
+
+def test_min_enclosing_ellipse_analytic_cases():
+    # Rectangle corners: the affine image of the square's circumcircle, semi-axes p*sqrt(2).
+    rect = np.array([[-3.0, -1.0], [3.0, -1.0], [3.0, 1.0], [-3.0, 1.0]])
+    ell, _, _ = min_enclosing_ellipse(rect, tol=1e-7)
+    assert (ell.a, ell.b) == pytest.approx((3.0 * math.sqrt(2), math.sqrt(2)), rel=1e-4)
+    # Regular polygon: its circumscribed circle.
+    poly = eq.circumscribing_polygon(16)
+    ell, _, _ = min_enclosing_ellipse(poly, tol=1e-7)
+    assert (ell.a, ell.b) == pytest.approx((1 / math.cos(math.pi / 16),) * 2, rel=1e-4)
+    with pytest.raises(ValueError):
+        min_enclosing_ellipse(np.array([[0.0, math.nan]]))
+
+
+@settings(max_examples=40)
+@given(st.integers(4, 7), st.integers(0, 10_000))
+def test_min_enclosing_ellipse_against_brute_force_search(n, seed):
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(n, 2)) * [10.0, 3.0]
+    ell, _, _ = min_enclosing_ellipse(pts, tol=1e-6)
+    assert np.all(ell.contains(pts))
+    # Brute force: no enclosing ellipse in a dense neighbourhood search has a smaller area.
+    best = ell.area
+    for _ in range(400):
+        cand = Ellipse(ell.cx + rng.normal() * 0.05 * ell.b, ell.cy + rng.normal() * 0.05 * ell.b,
+                       ell.a * (1 + rng.normal() * 0.03), ell.b * (1 + rng.normal() * 0.03),
+                       ell.theta + rng.normal() * 0.03)
+        if np.all(cand.contains(pts)):
+            best = min(best, cand.area)
+    assert best >= ell.area * (1 - 1e-3)
+
+
+def test_merging_five_zones_again_is_warm_and_fast_enough_to_report():
+    # Not a timed assertion: the warm start must reproduce the same ellipse.
+    params = GuidanceParams(method='geometric_2005')
+    obs = [Obstacle.circle(str(i), 25.0 * i, 3.0 * (-1) ** i, 6.0) for i in range(5)]
+    builder = ZoneBuilder()
+    first = builder.build(obs, (0.0, 0.0), params)
+    again = builder.build(obs, (0.0, 0.0), params)
+    assert len(first) == 1
+    assert first[0].a_m == pytest.approx(again[0].a_m, rel=1e-6)

@@ -1,0 +1,279 @@
+"""Tests of the guidance step and field: analytic oracles, properties and a closed loop."""
+
+import math
+
+from deepc_avoidance.geometry import equations as eq
+from deepc_avoidance.guidance import Guidance
+from deepc_avoidance.sim.vehicle import Vehicle, VehicleParams
+from deepc_avoidance.types import GuidanceParams, METHODS, Obstacle, VehicleState
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
+
+settings.register_profile('ci', derandomize=True, max_examples=60, deadline=None)
+settings.load_profile('ci')
+
+GOAL = (300.0, 0.0)
+
+
+def make(method='geometric', obstacles=(), current=(0.0, 0.0), **kw):
+    g = Guidance(GuidanceParams(method=method, **kw))
+    g.set_world(list(obstacles), current)
+    return g
+
+
+def analytic_tangent(p, c, radius, side):
+    """Unit tangent direction from p to the circle (c, radius), passing on `side` (+1 left)."""
+    d = np.asarray(c, float) - np.asarray(p, float)
+    beta = math.asin(radius / np.linalg.norm(d))
+    # Passing with the obstacle on the right (vehicle left of the axis) turns the course left.
+    return eq.rotate(eq.unit(d), np.array(side * beta))
+
+
+@pytest.mark.parametrize('method', METHODS + ('apf',))
+def test_free_space_goes_straight_to_goal(method):
+    out = make(method).step(VehicleState(10.0, 20.0, 1.0, 2.0, 0.0), (110.0, 20.0))
+    assert out.gradient_xy == pytest.approx((1.0, 0.0))
+    assert out.course_rad == pytest.approx(0.0)
+    assert out.turn_rate_radps == pytest.approx(0.0, abs=1e-12)
+    assert out.sector == 0 and out.active_zone is None
+
+
+@pytest.mark.parametrize('method', ['geometric', 'geometric_2005'])
+@pytest.mark.parametrize('y0', [3.0, -3.0, 12.0])
+def test_tangent_to_a_blocking_circle(method, y0):
+    # r + n L = 12 + 11.6 = 23.6 m >= 20 m (the flyable radius), so both methods use R = 23.6.
+    g = make(method, [Obstacle.circle('1', 150.0, 0.0, 12.0)])
+    out = g.step(VehicleState(0.0, y0, 0.0, 2.0, 0.0), GOAL)
+    assert out.sector == 1 and g.zones[0].a_m == pytest.approx(23.6)
+    expect = analytic_tangent((0.0, y0), (150.0, 0.0), 23.6, math.copysign(1.0, y0))
+    assert out.gradient_xy == pytest.approx(tuple(expect), abs=1e-9)
+
+
+def test_tangent_to_an_ellipse_touches_it():
+    ob = Obstacle('e', 150.0, 10.0, 40.0, 15.0, 0.5)
+    g = make('geometric_2005', [ob])
+    z = g.zones[0]
+    out = g.step(VehicleState(0.0, 0.0, 0.0, 2.0, 0.0), GOAL)
+    assert out.sector == 1
+    ts = np.linspace(0.0, 400.0, 40001)
+    ray = np.array([0.0, 0.0]) + ts[:, None] * np.array(out.gradient_xy)[None, :]
+    rho = np.linalg.norm(eq.to_display_space(ray, np.array([z.cx_m, z.cy_m]), z.theta_rad,
+                                             z.a_m, z.b_m), axis=-1)
+    assert rho.min() == pytest.approx(1.0, abs=1e-4)
+
+
+@pytest.mark.parametrize('method', METHODS)
+def test_radial_escape_inside_the_zone(method):
+    g = make(method, [Obstacle.circle('1', 100.0, 50.0, 20.0)])
+    out = g.step(VehicleState(100.0 + 3.0, 50.0 + 4.0, 0.0, 2.0, 0.0), (100.0, 400.0))
+    assert out.inside_zone and out.sector == 3
+    if method != 'dipole':      # deep inside: exactly radial (eq. 2)
+        assert out.gradient_xy == pytest.approx((0.6, 0.8), abs=1e-9)
+    else:                       # the dipole's charge pushes outward as well
+        assert np.dot(out.gradient_xy, (0.6, 0.8)) > 0.5
+
+
+@pytest.mark.parametrize('method', ['geometric', 'geometric_2005'])
+def test_moving_obstacle_and_current_block_a_line_the_static_zone_leaves_clear(method):
+    vehicle = VehicleState(0.0, 0.0, 0.0, 2.0, 0.0)
+    static = make(method, [Obstacle.circle('1', 150.0, 30.0, 5.0)])
+    assert static.step(vehicle, GOAL).sector == 2
+    mover = make(method, [Obstacle.circle('1', 150.0, 30.0, 5.0, vx_mps=0.0, vy_mps=-1.0)])
+    assert mover.step(vehicle, GOAL).sector == 1
+    drift = make(method, [Obstacle.circle('1', 150.0, 30.0, 5.0)], current=(0.0, 1.0))
+    assert drift.step(vehicle, GOAL).sector == 1
+
+
+def test_d_line_switching_is_continuous_across_the_boundary_line():
+    obs = [Obstacle.circle('a', 100.0, -40.0, 8.0), Obstacle.circle('b', 100.0, 40.0, 8.0)]
+    g = make('geometric', obs)
+    xs = np.linspace(20.0, 200.0, 1801)
+    for y in (-10.0, 0.0, 7.0):
+        pts = np.stack([xs, np.full_like(xs, y)], -1)
+        gg = g.field(pts, GOAL)
+        jumps = np.linalg.norm(np.diff(gg, axis=0), axis=-1)
+        assert jumps.max() < 0.02, f'field jumps by {jumps.max()} at y={y}'
+        cross_bisector = g.field(np.array([[60.0, -0.01], [60.0, 0.01]]), GOAL)
+        assert np.linalg.norm(cross_bisector[0] - cross_bisector[1]) < 1e-3
+
+
+def _zone_points(g, rng, n):
+    """Random points plus points exactly on zone boundaries, ring edges and centres."""
+    pts = [rng.uniform(-100.0, 400.0, size=(n, 2))]
+    p = g.params
+    for z in g.zones:
+        t = rng.uniform(0, 2 * np.pi, 16)
+        circle = np.stack([np.cos(t), np.sin(t)], -1)
+        for scale in (0.0, 1e-9, 1.0 - p.ring_width_m / z.b_m, 1.0, 1.0 + p.ring_width_m / z.b_m):
+            pts.append(eq.point_from_display_space(circle * scale, np.array([z.cx_m, z.cy_m]),
+                                                   z.theta_rad, z.a_m, z.b_m))
+    return np.vstack(pts)
+
+
+obstacle_st = st.builds(
+    lambda x, y, a, r, yaw, vx, vy: Obstacle(f'{x:.3f}', x, y, a, a * r, yaw, vx, vy),
+    st.floats(0.0, 300.0), st.floats(-100.0, 100.0), st.floats(0.5, 40.0), st.floats(0.1, 1.0),
+    st.floats(-3.2, 3.2), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
+
+
+@settings(max_examples=40)
+@given(st.lists(obstacle_st, max_size=5), st.sampled_from(METHODS + ('apf',)),
+       st.integers(0, 1000))
+def test_gradient_is_a_finite_unit_vector_everywhere(obstacles, method, seed):
+    g = make(method, obstacles, current=(0.2, -0.3))
+    pts = _zone_points(g, np.random.default_rng(seed), 200)
+    gg = g.field(pts, GOAL)
+    assert np.all(np.isfinite(gg))
+    assert np.allclose(np.linalg.norm(gg, axis=-1), 1.0, atol=1e-9)
+    for x, y in pts[::25]:
+        out = g.step(VehicleState(float(x), float(y), 0.3, 1.5, 0.5), GOAL)
+        assert all(map(math.isfinite, (*out.gradient_xy, out.course_rad, out.turn_rate_radps)))
+        assert math.hypot(*out.gradient_xy) == pytest.approx(1.0)
+
+
+@settings(max_examples=25)
+@given(st.lists(obstacle_st, min_size=1, max_size=4), st.sampled_from(METHODS),
+       st.integers(0, 1000))
+def test_scalar_step_path_equals_vectorised_field(obstacles, method, seed):
+    g = make(method, obstacles)
+    pts = np.random.default_rng(seed).uniform(-50.0, 350.0, size=(60, 2))
+    goal = np.array(GOAL)
+    vec = g.field(pts, GOAL)
+
+    def free_side(i, p):
+        c = g._za.centre[i]
+        return 1.0 if eq.cross(eq.unit(goal - c), p - c) >= 0.0 else -1.0
+
+    for k, p in enumerate(pts):
+        gx, gy, _, _, _ = g._evaluate_point(p[0], p[1], GOAL, lambda i: free_side(i, p))
+        assert (gx, gy) == pytest.approx(tuple(vec[k]), abs=1e-9)
+
+
+def _integrate(g, start, goal, step_m=0.25, max_len_m=700.0):
+    """Follow a gradient line (midpoint rule) with side memory, as a vehicle would."""
+    p = np.array(start, float)
+    pts = [p.copy()]
+    for _ in range(int(max_len_m / step_m)):
+        if np.hypot(*(np.array(goal) - p)) < 2.0:
+            break
+        g1 = g.step(VehicleState(p[0], p[1], 0.0, 0.0, 0.0), goal).gradient_xy
+        mid = p + 0.5 * step_m * np.array(g1)
+        g2 = g.step(VehicleState(mid[0], mid[1], 0.0, 0.0, 0.0), goal).gradient_xy
+        p = p + step_m * np.array(g2)
+        pts.append(p.copy())
+    return np.array(pts)
+
+
+@settings(max_examples=30)
+@given(st.sampled_from(METHODS), st.floats(-60.0, 60.0), st.floats(-150.0, 60.0),
+       st.floats(8.0, 30.0))
+def test_gradient_lines_from_outside_never_enter_the_zone(method, y0, x0, radius):
+    g = make(method, [Obstacle.circle('1', 100.0, 0.0, radius)])
+    zone_r = g.zones[0].a_m
+    if math.hypot(x0 - 100.0, y0) <= zone_r + 0.5:
+        return
+    line = _integrate(g, (x0, y0), GOAL)
+    dist = np.hypot(line[:, 0] - 100.0, line[:, 1])
+    # Every method keeps the safety circle R = r + n L; the line may graze the zone it follows.
+    assert dist.min() >= radius + g.params.safety_margin_m - 0.05
+    assert np.hypot(*(line[-1] - GOAL)) < 2.0
+
+
+def test_no_side_flip_near_the_symmetry_axis():
+    g = make('geometric', [Obstacle.circle('1', 150.0, 0.0, 12.0)])
+    left = g.step(VehicleState(40.0, 0.4, 0.0, 2.0, 0.0), GOAL)
+    assert left.gradient_xy[1] > 0.0                       # passes on the left (north)
+    for y in (-0.4, -2.0, -5.0, 1.0, -5.5):                 # jitter within the hysteresis
+        assert g.step(VehicleState(45.0, y, 0.0, 2.0, 0.0), GOAL).gradient_xy[1] > 0.0
+    far = g.step(VehicleState(50.0, -7.0, 0.0, 2.0, 0.0), GOAL)   # 7 m > 5.8 m beyond the axis
+    assert far.gradient_xy[1] < 0.0
+    g.reset()
+    on_axis = g.step(VehicleState(40.0, 0.0, 0.0, 2.0, -0.1), GOAL)
+    assert on_axis.gradient_xy[1] < 0.0                     # from the velocity when e == 0
+
+
+def test_corners_stay_finite():
+    ob = Obstacle.circle('1', 100.0, 0.0, 10.0)
+    for method in METHODS + ('apf',):
+        g = make(method, [ob, Obstacle.circle('2', 100.0, 0.0, 10.0)])   # coincident
+        assert len(g.zones) == 1 and g.zones[0].merged
+        for state in (VehicleState(100.0, 0.0, 0.0, 2.0, 0.0),           # at the centre
+                      VehicleState(300.0, 0.0, 0.5, 2.0, 0.0)):          # at the goal
+            out = g.step(state, GOAL)
+            assert all(map(math.isfinite, (*out.gradient_xy, out.course_rad,
+                                           out.turn_rate_radps)))
+        zero_ring = make(method, [ob], ring_width_m=0.0)
+        out = zero_ring.step(VehicleState(100.0, 21.6, 0.0, 2.0, 0.0), GOAL)   # on R
+        assert math.hypot(*out.gradient_xy) == pytest.approx(1.0)
+
+
+def test_thousand_obstacles():
+    rng = np.random.default_rng(7)
+    obs = [Obstacle.circle(str(i), rng.uniform(0, 30000), rng.uniform(-15000, 15000),
+                           rng.uniform(1.0, 10.0)) for i in range(1000)]
+    g = make('geometric', obs)
+    assert len(g.zones) > 900
+    out = g.step(VehicleState(-10.0, 0.0, 0.0, 2.0, 0.0), (30010.0, 0.0))
+    assert math.hypot(*out.gradient_xy) == pytest.approx(1.0)
+
+
+def test_goal_inside_a_zone_is_reported_and_the_vehicle_loiters_on_the_boundary():
+    g = make('geometric', [Obstacle.circle('1', 200.0, 0.0, 10.0)])
+    goal = (205.0, 0.0)                       # 5 m from the rock: inside the 21.6 m zone
+    v = Vehicle(VehicleParams(max_turn_rate_radps=0.5), x_m=0.0, y_m=3.0)
+    rates, dists = [], []
+    for _ in range(int(900 / 0.1)):
+        s = v.state
+        out = g.step(VehicleState(s.x_m, s.y_m, s.yaw_rad, s.vx_mps, s.vy_mps), goal)
+        assert out.goal_in_zone
+        v.step(0.1, course_rad=out.course_rad, turn_rate_ff_radps=out.turn_rate_radps)
+        rates.append(out.turn_rate_radps)
+        dists.append(math.hypot(s.x_m - 200.0, s.y_m))
+    late = np.array(dists[-3000:])
+    # Bounded: it circles the zone at its boundary (R = 21.6 m, shaped to 20 m minimum).
+    assert late.min() > 20.0 and late.max() < 24.0
+    # No oscillation: the turn-rate setpoint keeps one sign while loitering.
+    late_r = np.array(rates[-3000:])
+    assert np.all(late_r >= -1e-9) or np.all(late_r <= 1e-9)
+    assert np.abs(late_r).max() > 0.05              # and it does turn around the zone
+
+
+def fly(method, obstacles, start, goal, *, vehicle_rate=0.5, dt=0.1, t_max=800.0):
+    """Closed loop: the guidance at its max_turn_rate = vehicle_rate, DeepC-like vehicle."""
+    g = make(method, obstacles, max_turn_rate_radps=vehicle_rate)
+    v = Vehicle(VehicleParams(max_turn_rate_radps=vehicle_rate), x_m=start[0], y_m=start[1],
+                yaw_rad=start[2])
+    length, rates, clearance = 0.0, [], math.inf
+    for _ in range(int(t_max / dt)):
+        s = v.state
+        if math.hypot(goal[0] - s.x_m, goal[1] - s.y_m) < 5.0:
+            return dict(reached=True, length=length, peak=max(map(abs, rates)), clear=clearance)
+        out = g.step(VehicleState(s.x_m, s.y_m, s.yaw_rad, s.vx_mps, s.vy_mps), goal)
+        rates.append(out.turn_rate_radps)
+        n = v.step(dt, course_rad=out.course_rad, turn_rate_ff_radps=out.turn_rate_radps)
+        length += math.hypot(n.x_m - s.x_m, n.y_m - s.y_m)
+        clearance = min([clearance] + [math.hypot(n.x_m - o.x_m, n.y_m - o.y_m) - o.a_m
+                                       for o in obstacles])
+    return dict(reached=False, length=length, peak=max(map(abs, rates)), clear=clearance)
+
+
+CLOSED_LOOP_CASES = {
+    'oblique_circle': ([Obstacle.circle('1', 150.0, 10.0, 12.0)], (0.0, 0.0, 0.0), (300.0, 0.0)),
+    'near_axis': ([Obstacle.circle('1', 150.0, 1.0, 12.0)], (0.0, 0.0, 0.0), (300.0, 0.0)),
+    'two_rocks': ([Obstacle.circle('1', 120.0, 8.0, 10.0), Obstacle.circle('2', 250.0, -10.0, 15.0)],
+                  (0.0, 0.0, 0.0), (400.0, 0.0)),
+}
+
+
+@pytest.mark.parametrize('case', sorted(CLOSED_LOOP_CASES))
+def test_closed_loop_geometric_is_flyable_and_not_longer_than_dipole(case):
+    obstacles, start, goal = CLOSED_LOOP_CASES[case]
+    runs = {m: fly(m, obstacles, start, goal) for m in METHODS}
+    print(case, {m: {k: round(v, 3) for k, v in r.items()} for m, r in runs.items()})
+    geo = runs['geometric']
+    assert all(r['reached'] for r in runs.values())
+    # The vehicle could turn at 0.5 rad/s; geometric never asks for more than 0.1 rad/s.
+    assert geo['peak'] <= 0.1 + 1e-9
+    assert geo['clear'] >= 11.6 - 0.5
+    assert geo['length'] <= runs['dipole']['length']
