@@ -1,4 +1,4 @@
-"""Tests of the paper's equations, the zone pipeline and the enclosing ellipse (analytic oracles)."""
+"""Tests of the paper's equations, the zone pipeline and the enclosing ellipse."""
 
 import math
 

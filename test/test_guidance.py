@@ -23,7 +23,7 @@ def make(method='geometric', obstacles=(), current=(0.0, 0.0), **kw):
 
 
 def analytic_tangent(p, c, radius, side):
-    """Unit tangent direction from p to the circle (c, radius), passing on `side` (+1 left)."""
+    """Return the unit tangent direction from p to the circle (c, radius), passing on `side` (+1 left)."""
     d = np.asarray(c, float) - np.asarray(p, float)
     beta = math.asin(radius / np.linalg.norm(d))
     # Passing with the obstacle on the right (vehicle left of the axis) turns the course left.
@@ -240,7 +240,7 @@ def test_goal_inside_a_zone_is_reported_and_the_vehicle_loiters_on_the_boundary(
 
 
 def fly(method, obstacles, start, goal, *, vehicle_rate=0.5, dt=0.1, t_max=800.0):
-    """Closed loop: the guidance at its max_turn_rate = vehicle_rate, DeepC-like vehicle."""
+    """Fly the closed loop: the guidance at its max_turn_rate = vehicle_rate, DeepC-like vehicle."""
     g = make(method, obstacles, max_turn_rate_radps=vehicle_rate)
     v = Vehicle(VehicleParams(max_turn_rate_radps=vehicle_rate), x_m=start[0], y_m=start[1],
                 yaw_rad=start[2])
@@ -248,21 +248,22 @@ def fly(method, obstacles, start, goal, *, vehicle_rate=0.5, dt=0.1, t_max=800.0
     for _ in range(int(t_max / dt)):
         s = v.state
         if math.hypot(goal[0] - s.x_m, goal[1] - s.y_m) < 5.0:
-            return dict(reached=True, length=length, peak=max(map(abs, rates)), clear=clearance)
+            return {'reached': True, 'length': length, 'peak': max(map(abs, rates)),
+                    'clear': clearance}
         out = g.step(VehicleState(s.x_m, s.y_m, s.yaw_rad, s.vx_mps, s.vy_mps), goal)
         rates.append(out.turn_rate_radps)
         n = v.step(dt, course_rad=out.course_rad, turn_rate_ff_radps=out.turn_rate_radps)
         length += math.hypot(n.x_m - s.x_m, n.y_m - s.y_m)
         clearance = min([clearance] + [math.hypot(n.x_m - o.x_m, n.y_m - o.y_m) - o.a_m
                                        for o in obstacles])
-    return dict(reached=False, length=length, peak=max(map(abs, rates)), clear=clearance)
+    return {'reached': False, 'length': length, 'peak': max(map(abs, rates)), 'clear': clearance}
 
 
 CLOSED_LOOP_CASES = {
     'oblique_circle': ([Obstacle.circle('1', 150.0, 10.0, 12.0)], (0.0, 0.0, 0.0), (300.0, 0.0)),
     'near_axis': ([Obstacle.circle('1', 150.0, 1.0, 12.0)], (0.0, 0.0, 0.0), (300.0, 0.0)),
-    'two_rocks': ([Obstacle.circle('1', 120.0, 8.0, 10.0), Obstacle.circle('2', 250.0, -10.0, 15.0)],
-                  (0.0, 0.0, 0.0), (400.0, 0.0)),
+    'two_rocks': ([Obstacle.circle('1', 120.0, 8.0, 10.0),
+                   Obstacle.circle('2', 250.0, -10.0, 15.0)], (0.0, 0.0, 0.0), (400.0, 0.0)),
 }
 
 
