@@ -23,7 +23,7 @@ def make(method='geometric', obstacles=(), current=(0.0, 0.0), **kw):
 
 
 def analytic_tangent(p, c, radius, side):
-    """Return the unit tangent direction from p to the circle (c, radius), passing on `side` (+1 left)."""
+    """Return the unit tangent from p to the circle (c, radius), passing on `side` (+1 left)."""
     d = np.asarray(c, float) - np.asarray(p, float)
     beta = math.asin(radius / np.linalg.norm(d))
     # Passing with the obstacle on the right (vehicle left of the axis) turns the course left.
@@ -240,7 +240,7 @@ def test_goal_inside_a_zone_is_reported_and_the_vehicle_loiters_on_the_boundary(
 
 
 def fly(method, obstacles, start, goal, *, vehicle_rate=0.5, dt=0.1, t_max=800.0):
-    """Fly the closed loop: the guidance at its max_turn_rate = vehicle_rate, DeepC-like vehicle."""
+    """Fly the closed loop: guidance max_turn_rate = vehicle_rate, DeepC-like vehicle."""
     g = make(method, obstacles, max_turn_rate_radps=vehicle_rate)
     v = Vehicle(VehicleParams(max_turn_rate_radps=vehicle_rate), x_m=start[0], y_m=start[1],
                 yaw_rad=start[2])
