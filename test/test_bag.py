@@ -20,7 +20,7 @@ def _inputs(n_odom=20, ns='/auv1'):
                     t_ns + 1000))
         if k % 5 == 0:
             out.append((f'{ns}/obstacles', B.marker_array_msg(
-                t_ns, 'map', [dict(id=1, x=100.0, y=0.0, radius=10.0)]), t_ns + 2000))
+                t_ns, 'map', [{'id': 1, 'x': 100.0, 'y': 0.0, 'radius': 10.0}]), t_ns + 2000))
     out.append((f'{ns}/current', B.twist_stamped_msg(0, 'map', 0.0, -0.3), 7))
     return out
 

@@ -68,14 +68,13 @@ NODE_PARAMETERS: Dict[str, Tuple[str, str, type]] = {
     'world_frame': ('s', 'world_frame', str),
     'base_frame': ('s', 'base_frame', str),
     'max_markers': ('s', 'max_markers', int),
-    'max_future': ('s', 'max_future_s', float),
-    'time_jump': ('s', 'time_jump_s', float),
+    'future_stamp_tolerance': ('s', 'max_future_s', float),
     'velocity_window': ('s', 'velocity_window_s', float),
     'max_obstacle_speed': ('s', 'max_obstacle_speed_mps', float),
 }
-"""Parameters of guidance_node understood by ``--params``."""
+"""Parameters of guidance_node (ros/guidance_node.py PARAMETERS) that shape the setpoints."""
 
-IGNORED_PARAMETERS = ('use_sim_time', 'qos_overrides')
+IGNORED_PARAMETERS = ('use_sim_time', 'qos_overrides', 'markers_rate_hz', 'diagnostics_period')
 """Node parameters (and prefixes) of a params file that do not affect the guidance."""
 
 
@@ -334,7 +333,7 @@ def replay(reader: BagReader, params: SessionParams, *, writer: Optional[BagWrit
             writer.write(topics['gradient'], vector3_stamped_msg(
                 odom_ns, params.world_frame, out.gradient_xy[0], out.gradient_xy[1]), t_ns)
             writer.write(topics['cmd_vel'], twist_stamped_msg(
-                t_ns, params.base_frame, g.cruise_speed_mps, 0.0, wz), t_ns)
+                odom_ns, params.base_frame, g.cruise_speed_mps, 0.0, wz), t_ns)
 
     roles = [r for r in INPUT_ROLES if r in reader.topics]
     with _progress(reader.message_count(roles), progress, 'replay') as bar:
@@ -869,7 +868,10 @@ def run(args: argparse.Namespace) -> int:
 def main(argv: Optional[Iterable[str]] = None) -> int:
     """Entry point of ``replay``."""
     parser = build_parser()
-    args = parser.parse_args(None if argv is None else list(argv))
+    try:
+        args = parser.parse_args(None if argv is None else list(argv))
+    except SystemExit as done:  # --help (0) or a usage error (2, one line already printed)
+        return int(done.code or 0)
     try:
         return run(args)
     except (BagError, ReplayError) as err:
