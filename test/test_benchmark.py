@@ -168,3 +168,39 @@ def test_plot_names():
                                                               'out/p_turn_rate.png')}
     names = benchmark.plot_names('out/p.png', ['a', 'b'])
     assert names['b'] == ('out/p_b.png', 'out/p_b_turn_rate.png')
+
+
+def _row(scenario, method, path, peak, *, reached=True, collision=False, seed=None, sides=0):
+    row = dict.fromkeys(benchmark.CONTRACT_FIELDS + benchmark.EXTRA_FIELDS)
+    row.update(scenario=scenario, method=method, reached=reached, collision=collision,
+               path_length=path, max_abs_turn_rate=peak, mean_abs_turn_rate=peak / 10,
+               side_switches=sides, near_misses=0, seed=seed, max_turn_rate=0.5, steps=10,
+               failure=None if reached and not collision else 'collision: test')
+    return row
+
+
+def _write_results(directory, paper, axis, mc):
+    perf = [{'obstacles': n, 'mean_step_us': 10.0 * n, 'p99_step_us': 20.0 * n,
+             'method': 'geometric', 'steps': 5, 'build_ms': 1.0, 'timed': 'x',
+             'loop_sim_s_per_wall_s': 600.0} for n in (1, 10, 100, 1000)]
+    for name, rows in (('paper.json', paper), ('library.json', paper), ('axis.json', axis),
+                       ('montecarlo.json', mc), ('perf.json', perf)):
+        (directory / name).write_text(json.dumps(rows))
+
+
+def test_results_report_verdicts_follow_the_numbers(tmp_path):
+    paper = [_row('a', 'geometric', 90.0, 0.08), _row('a', 'dipole', 100.0, 0.3),
+             _row('b', 'geometric', 101.0, 0.2), _row('b', 'dipole', 100.0, 0.3),
+             _row('a', 'geometric_2005', 95.0, 0.5), _row('b', 'geometric_2005', 99.0, 0.5)]
+    axis = [_row('axis_offset_1m', 'geometric', 100.0, 0.05),
+            _row('axis_offset_1m', 'dipole', 101.0, 0.25)]
+    mc = [_row('random_0', 'geometric', 10.0, 0.1, seed=0),
+          _row('random_1', 'geometric', 10.0, 0.1, seed=1, collision=True)]
+    _write_results(tmp_path, paper, axis, mc)
+    text = benchmark.results_report(str(tmp_path), mc_seeds=2)
+    assert 'longer on 1: b (1.010)' in text
+    assert 'above 0.1 rad/s on 1: b (0.200)' in text
+    assert '0.6 x the dipole\'s": met' in text
+    assert '1 collisions, 100.0 % reached -> **not met**' in text
+    assert 'random_1 (seed 1) [geometric]: collision: test' in text
+    assert 'target <= 100: met' in text and 'linear: met' in text
