@@ -1,0 +1,497 @@
+"""
+Integration tests of the INSTALLED guidance_node over real DDS.
+
+The node runs as a separate process (own ROS_DOMAIN_ID per test class, parameters via
+``--ros-args -p``); a test node in a fresh rclpy Context publishes odom/obstacles/current/goal and
+listens to every output. One node process serves all checks of a class, to keep the run short.
+"""
+
+import math
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from ros_helpers import current_msg, goal_msg, marker, marker_array, odom_msg
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Float64
+from visualization_msgs.msg import Marker, MarkerArray
+
+R_ZONE_M = 10.0 + 2.0 * 5.8     # rock radius 10 m + n * L (geometric_2005 keeps it exact)
+ODOM_TIMEOUT_S = 0.5
+MAX_MARKERS = 400               # markers used per message (the node's max_markers)
+
+
+def find_executable() -> Path:
+    """Return the installed guidance_node (AMENT_PREFIX_PATH first, then ./install)."""
+    candidates = [Path(prefix) / 'lib' / 'deepc_avoidance' / 'guidance_node'
+                  for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
+                  if prefix]
+    root = Path(__file__).resolve().parents[1]
+    candidates.append(root / 'install' / 'deepc_avoidance' / 'lib' / 'deepc_avoidance' /
+                      'guidance_node')
+    for path in candidates:
+        if path.is_file() and os.access(path, os.X_OK):
+            return path
+    pytest.fail('installed guidance_node not found: run `make build` first')
+
+
+def node_env(exe: Path, domain_id: int) -> dict:
+    """Environment of the node process: own domain, the install's site-packages importable."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['PYTHONUNBUFFERED'] = '1'
+    version = f'python{sys.version_info.major}.{sys.version_info.minor}'
+    site = exe.parents[2] / 'lib' / version / 'site-packages'
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (str(site), env.get('PYTHONPATH', '')) if p)
+    return env
+
+
+def yaw_of(odom_stamp) -> float:
+    """Return seconds of a builtin_interfaces/Time."""
+    return odom_stamp.sec + odom_stamp.nanosec * 1e-9
+
+
+class Harness:
+    """A guidance_node process and a test node talking to it."""
+
+    def __init__(self, domain_id: int, params: dict, sim_time: bool = False) -> None:
+        """Start the node process and the test node; wait for the node's first diagnostics."""
+        exe = find_executable()
+        args = [str(exe), '--ros-args', '--log-level', 'warn']
+        for name, value in params.items():
+            args += ['-p', f'{name}:={value}']
+        if sim_time:
+            args += ['-p', 'use_sim_time:=true']
+        self.proc = subprocess.Popen(args, env=node_env(exe, domain_id), stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True)
+        self.sim_time = sim_time
+        self.sim_t = 1000.0
+        self.sent_stamps = set()
+        self.pose = None
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(f'guidance_test_{domain_id}', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        # A RELIABLE odom publisher must reach the best-effort (SensorDataQoS) subscription.
+        self.pub_odom = self.node.create_publisher(Odometry, 'odom', reliable)
+        self.pub_obstacles = self.node.create_publisher(MarkerArray, 'obstacles',
+                                                        qos_profile_sensor_data)
+        self.pub_current = self.node.create_publisher(TwistStamped, 'current',
+                                                      qos_profile_sensor_data)
+        self.pub_goal = self.node.create_publisher(PoseStamped, 'goal_pose', reliable)
+        self.pub_clock = self.node.create_publisher(Clock, '/clock', reliable)
+        self.got = {name: [] for name in ('course', 'turn_rate', 'gradient', 'cmd_vel',
+                                          'markers', 'diagnostics')}
+        for name, msg_type, topic in (
+                ('course', Float64, 'guidance/course'),
+                ('turn_rate', Float64, 'guidance/turn_rate'),
+                ('gradient', Vector3Stamped, 'guidance/gradient'),
+                ('cmd_vel', TwistStamped, 'guidance/cmd_vel'),
+                ('markers', MarkerArray, 'guidance/markers'),
+                ('diagnostics', DiagnosticArray, '/diagnostics')):
+            self.node.create_subscription(
+                msg_type, topic, lambda msg, n=name: self.got[n].append((time.monotonic(), msg)),
+                reliable)
+        publishers = (self.pub_odom, self.pub_obstacles, self.pub_current, self.pub_goal)
+        subscriptions = list(self.node.subscriptions)
+        # Messages published before discovery matched are lost (volatile): wait for all.
+        self.spin(15.0, until=lambda: self.got['diagnostics'] and all(
+            p.get_subscription_count() > 0 for p in publishers) and all(
+            s.get_publisher_count() > 0 for s in subscriptions))
+        if not self.got['diagnostics']:
+            self.close()
+            pytest.fail('guidance_node did not come up: ' + self.output())
+
+    def now_s(self) -> float:
+        """Return the time the node's clock shows (sim time or wall time) [s]."""
+        return self.sim_t if self.sim_time else time.time()
+
+    def spin(self, duration_s: float, odom=None, until=None) -> None:
+        """Spin for ``duration_s``, publishing odom (x, y, yaw, u) at 20 Hz if given."""
+        end = time.monotonic() + duration_s
+        next_pub = 0.0
+        while time.monotonic() < end:
+            now = time.monotonic()
+            if now >= next_pub:
+                next_pub = now + 0.05
+                if self.sim_time:
+                    self.sim_t += 0.05
+                    self.pub_clock.publish(Clock(clock=stamp_of(self.sim_t)))
+                if odom is not None:
+                    msg = odom_msg(self.now_s(), *odom)
+                    self.sent_stamps.add((msg.header.stamp.sec, msg.header.stamp.nanosec))
+                    self.pub_odom.publish(msg)
+            self.executor.spin_once(timeout_sec=0.01)
+            if until is not None and until():
+                return
+
+    def clear(self) -> None:
+        """Forget the received messages."""
+        for messages in self.got.values():
+            messages.clear()
+
+    def settle(self, odom, duration_s: float = 0.6):
+        """Publish steady odometry; return the last (course, turn_rate, gradient, cmd_vel)."""
+        self.clear()
+        self.pose = odom
+        self.spin(duration_s, odom=odom)
+        return tuple(self.got[k][-1][1] if self.got[k] else None
+                     for k in ('course', 'turn_rate', 'gradient', 'cmd_vel'))
+
+    def diagnostics(self, keep_odom: bool = True):
+        """Wait for the next /diagnostics status; return its level, message and values."""
+        self.got['diagnostics'].clear()
+        self.spin(2.0, odom=self.pose if keep_odom else None,
+                  until=lambda: self.got['diagnostics'])
+        status = self.got['diagnostics'][-1][1].status[0]
+        return status.level[0], status.message, {kv.key: kv.value for kv in status.values}
+
+    def set_parameters(self, **values):
+        """Call /guidance_node/set_parameters; return the SetParametersResult list."""
+        client = self.node.create_client(SetParameters, '/guidance_node/set_parameters')
+        assert client.wait_for_service(timeout_sec=5.0)
+        request = SetParameters.Request()
+        for name, value in values.items():
+            pv = ParameterValue()
+            if isinstance(value, str):
+                pv.type, pv.string_value = ParameterType.PARAMETER_STRING, value
+            else:
+                pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, float(value)
+            request.parameters.append(ParameterMsg(name=name, value=pv))
+        future = client.call_async(request)
+        self.executor.spin_until_future_complete(future, timeout_sec=5.0)
+        self.node.destroy_client(client)
+        return future.result().results
+
+    def output(self) -> str:
+        """Return what the node process printed (after it stopped)."""
+        try:
+            out, _ = self.proc.communicate(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            return '(still running)'
+        return (out or '').strip()[-2000:]
+
+    def close(self) -> int:
+        """Stop the test node and the node process (SIGINT); return its exit code."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        return self.proc.returncode
+
+
+def stamp_of(t_s: float) -> Time:
+    """Build a builtin_interfaces/Time."""
+    sec = int(math.floor(t_s))
+    return Time(sec=sec, nanosec=min(999_999_999, int((t_s - sec) * 1e9)))
+
+
+def all_finite(*messages) -> bool:
+    """Return True if every float in the setpoint messages is finite."""
+    values = []
+    for m in messages:
+        if isinstance(m, Float64):
+            values.append(m.data)
+        elif isinstance(m, Vector3Stamped):
+            values += [m.vector.x, m.vector.y, m.vector.z]
+        elif isinstance(m, TwistStamped):
+            values += [m.twist.linear.x, m.twist.angular.z]
+    return all(math.isfinite(v) for v in values)
+
+
+def tangent_course(vehicle_xy, centre_xy, radius_m, side=+1.0) -> float:
+    """Course of the tangent from the vehicle to a circle, on the given side (+1 left)."""
+    dx, dy = centre_xy[0] - vehicle_xy[0], centre_xy[1] - vehicle_xy[1]
+    return math.atan2(dy, dx) + side * math.asin(radius_m / math.hypot(dx, dy))
+
+
+class TestGuidanceNode:
+    """One wall-clock guidance_node process (method geometric_2005) serving every check."""
+
+    @classmethod
+    def setup_class(cls):
+        """Start the node and the test node (domain 17)."""
+        cls.h = Harness(17, {'method': 'geometric_2005', 'odom_timeout': ODOM_TIMEOUT_S,
+                             'rate_hz': 10.0, 'markers_rate_hz': 5.0, 'max_markers': MAX_MARKERS,
+                             'diagnostics_period': 0.5})
+
+    @classmethod
+    def teardown_class(cls):
+        """Stop both; the node must exit cleanly on SIGINT."""
+        code = cls.h.close()
+        assert code in (0, -signal.SIGINT), cls.h.output()
+
+    def world(self, *markers_, goal=(300.0, 0.0)):
+        """Replace all obstacles (DELETEALL first) and set the goal."""
+        h = self.h
+        t = h.now_s()
+        h.pub_obstacles.publish(marker_array(marker(t, action=Marker.DELETEALL), *markers_))
+        h.pub_goal.publish(goal_msg(t, *goal))
+        h.spin(0.1)
+
+    def test_01_free_space_course_gradient_and_cmd_vel(self):
+        self.world(goal=(300.0, 400.0))
+        course, turn_rate, gradient, cmd_vel = self.h.settle((0.0, 0.0, 0.0, 2.0))
+        assert course is not None, self.h.output()
+        assert course.data == pytest.approx(math.atan2(400.0, 300.0), abs=1e-9)
+        assert (gradient.vector.x, gradient.vector.y) == (pytest.approx(0.6), pytest.approx(0.8))
+        assert gradient.header.frame_id == 'map'
+        assert turn_rate.data == pytest.approx(0.0, abs=1e-9)    # straight line: no turning
+        assert cmd_vel.header.frame_id == 'base_link'
+        assert cmd_vel.twist.linear.x == pytest.approx(2.0)
+        # clamp(0.5 * wrap(0.927 - 0) + 0, +-0.1) = 0.1
+        assert cmd_vel.twist.angular.z == pytest.approx(0.1)
+        # The gradient carries the stamp of the odometry it was computed for.
+        for _, g in self.h.got['gradient']:
+            assert (g.header.stamp.sec, g.header.stamp.nanosec) in self.h.sent_stamps
+        assert cmd_vel.header.stamp == gradient.header.stamp
+
+    def test_02_tangent_to_a_blocking_circle(self):
+        self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0))
+        course, turn_rate, gradient, _ = self.h.settle((0.0, 3.0, 0.0, 2.0))
+        expected = tangent_course((0.0, 3.0), (100.0, 0.0), R_ZONE_M, side=+1.0)
+        assert course.data == pytest.approx(expected, abs=1e-6)
+        assert math.atan2(gradient.vector.y, gradient.vector.x) == pytest.approx(expected)
+        assert abs(turn_rate.data) <= 0.1
+        _, _, values = self.h.diagnostics()
+        assert values['active sector'] == '1'
+        assert values['obstacles tracked'] == '1' and values['zones'] == '1'
+
+    def test_03_radial_escape_inside_the_zone(self):
+        self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0))
+        _, turn_rate, gradient, _ = self.h.settle((92.0, 6.0, 0.0, 2.0))
+        assert gradient.vector.x == pytest.approx(-0.8, abs=1e-6)   # (92, 6) - (100, 0) = 10 m
+        assert gradient.vector.y == pytest.approx(0.6, abs=1e-6)
+        assert abs(turn_rate.data) <= 0.1 + 1e-12
+        level, message, values = self.h.diagnostics()
+        assert level == 1 and 'inside' in message
+        assert values['inside safety zone'] == 'true' and values['active sector'] == '3'
+
+    def test_04_body_frame_obstacle_equals_its_world_twin(self):
+        pose = (97.0, -100.0, math.pi / 2, 2.0)      # heading north, goal due north
+        goal = (100.0, 300.0)
+        self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0), goal=goal)
+        world_course = self.h.settle(pose)[0].data
+        # (100, 0) in the world is 100 m ahead and 3 m to starboard of the vehicle.
+        self.h.spin(0.2, odom=pose)
+        self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, -3.0, 20.0, frame='base_link'),
+                   goal=goal)
+        body_course = self.h.settle(pose)[0].data
+        assert body_course == pytest.approx(world_course, abs=1e-6)
+        assert world_course == pytest.approx(
+            tangent_course((97.0, -100.0), (100.0, 0.0), R_ZONE_M, side=+1.0), abs=1e-6)
+        _, _, values = self.h.diagnostics()
+        assert values['obstacles tracked'] == '1'
+
+    def test_05_fixed_rate(self):
+        self.world()
+        self.h.settle((0.0, 0.0, 0.0, 2.0), duration_s=0.5)
+        self.h.clear()
+        self.h.spin(2.0, odom=(0.0, 0.0, 0.0, 2.0))
+        times = [t for t, _ in self.h.got['course']]
+        assert 14 <= len(times) <= 26, len(times)               # 10 Hz over 2 s, loose
+        gaps = [b - a for a, b in zip(times, times[1:])]
+        assert sorted(gaps)[len(gaps) // 2] == pytest.approx(0.1, abs=0.04)
+
+    def test_06_stale_odometry_stops_and_resumes_setpoints(self):
+        self.world()
+        assert self.h.settle((0.0, 0.0, 0.0, 2.0))[0] is not None
+        self.h.spin(ODOM_TIMEOUT_S + 0.3)                       # odometry stops
+        self.h.clear()
+        self.h.spin(0.6)
+        assert self.h.got['course'] == []                      # no setpoints
+        level, message, _ = self.h.diagnostics(keep_odom=False)
+        assert level == 2 and 'stale' in message
+        assert self.h.settle((0.0, 0.0, 0.0, 2.0))[0] is not None   # automatic recovery
+        assert self.h.diagnostics()[0] == 0
+
+    def test_07_bad_inputs_are_rejected_and_good_ones_still_answered(self):
+        h = self.h
+        pose = (0.0, 3.0, 0.0, 2.0)
+        expected = tangent_course((0.0, 3.0), (100.0, 0.0), R_ZONE_M)
+        rock = marker(h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0)
+        self.world(rock)
+        h.settle(pose)
+        t = h.now_s
+        bad_odom_nan = odom_msg(t(), *pose)
+        bad_odom_nan.pose.pose.position.x = math.nan
+        zero_q = odom_msg(t(), *pose)
+        zero_q.pose.pose.orientation.z = zero_q.pose.pose.orientation.w = 0.0
+        inf_twist = odom_msg(t(), *pose)
+        inf_twist.twist.twist.linear.x = math.inf
+        bad_quaternion_marker = marker(t(), 'bad', 5, 50.0, 50.0, 10.0)
+        bad_quaternion_marker.pose.orientation.w = 0.0
+        nan_marker = marker(t(), 'bad', 6, math.nan, 0.0, 10.0)
+        tilted = marker(t(), 'far', 9, 100.0, 300.0, 10.0)        # non-unit quaternion: used
+        tilted.pose.orientation.w = 5.0
+        bad_inputs = [
+            ('odom', bad_odom_nan, 'nan'),
+            ('odom', inf_twist, 'nan'),
+            ('odom', zero_q, 'bad_quaternion'),
+            ('odom', odom_msg(t(), *pose, frame='odom'), 'unknown_frame'),
+            ('odom', odom_msg(t() + 100.0, *pose), 'stamp_in_future'),
+            ('odom', odom_msg(t() - 1000.0, *pose), 'stamp_too_old'),
+            ('obstacles', marker_array(marker(t(), 'bad', 1, 50.0, 50.0, 0.0)), 'bad_size'),
+            ('obstacles', marker_array(marker(t(), 'bad', 2, 50.0, 50.0, -4.0)), 'bad_size'),
+            ('obstacles', marker_array(marker(t(), 'bad', 3, 50.0, 50.0, 1e6)), 'bad_size'),
+            ('obstacles', marker_array(nan_marker), 'nan'),
+            ('obstacles', marker_array(bad_quaternion_marker), 'bad_quaternion'),
+            ('obstacles', marker_array(marker(t(), 'bad', 7, frame='sonar')), 'unknown_frame'),
+            ('obstacles', marker_array(marker(t(), 'bad', 8, marker_type=Marker.CUBE)),
+             'unsupported_type'),
+            ('obstacles', marker_array(marker(t() + 100.0, 'bad', 10, 50.0, 50.0, 5.0)),
+             'stamp_in_future'),
+            ('obstacles', marker_array(marker(t() - 1000.0, 'bad', 11, 50.0, 50.0, 5.0)),
+             'stamp_too_old'),
+            ('obstacles', marker_array(rock, marker(t(), 'sonar', 1, 100.0, 0.0, 20.0), tilted),
+             None),                                           # duplicate id + non-unit quat
+            ('obstacles', marker_array(*[marker(t(), 'many', i, 1000.0 + 30.0 * i, -2000.0, 5.0)
+                                         for i in range(MAX_MARKERS + 100)]),
+             'too_many_markers'),
+            ('current', current_msg(t(), math.nan, 0.0), 'nan'),
+            ('current', current_msg(t(), 0.0, 0.0, 'utm'), 'unknown_frame'),
+            ('goal', goal_msg(t(), math.inf, 0.0), 'nan'),
+            ('goal', goal_msg(t(), 300.0, 0.0, 'earth'), 'unknown_frame'),
+        ]
+        publishers = {'odom': h.pub_odom, 'obstacles': h.pub_obstacles,
+                      'current': h.pub_current, 'goal': h.pub_goal}
+        for topic, msg, _ in bad_inputs:
+            publishers[topic].publish(msg)
+            h.spin(0.05, odom=pose)
+            assert h.proc.poll() is None, h.output()
+        course, turn_rate, gradient, cmd_vel = h.settle(pose, duration_s=1.0)
+        assert all_finite(course, turn_rate, gradient, cmd_vel)
+        assert course.data == pytest.approx(expected, abs=1e-6)   # the good rock still guides
+        _, _, values = h.diagnostics()
+        for _, _, reason in bad_inputs:
+            if reason is not None:
+                assert int(values.get(f'rejected: {reason}', '0')) >= 1, (reason, values)
+        assert values['rejected: too_many_markers'] == '100'
+        assert int(values['duplicate ids']) >= 1
+        # The first MAX_MARKERS of the big message plus the rock and the tilted one are tracked.
+        assert values['obstacles tracked'] == str(MAX_MARKERS + 2)
+        self.world(rock)                                      # DELETEALL: back to one rock
+        assert h.settle(pose)[0].data == pytest.approx(expected, abs=1e-6)
+
+    def test_08_goal_reached_stops_and_a_new_goal_restarts(self):
+        self.world(goal=(10.0, 0.0))
+        self.h.clear()
+        self.h.spin(0.6, odom=(7.0, 0.0, 0.0, 2.0))            # 3 m from the goal < 5 m
+        assert self.h.got['course'] == []
+        assert self.h.diagnostics()[1].startswith('goal reached')
+        self.world(goal=(200.0, 0.0))
+        course = self.h.settle((7.0, 0.0, 0.0, 2.0))[0]
+        assert course is not None and course.data == pytest.approx(0.0, abs=1e-9)
+
+    def test_09_goal_inside_a_zone_is_reported_and_guidance_stays_bounded(self):
+        self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0), goal=(100.0, 5.0))
+        self.h.clear()
+        self.h.spin(1.0, odom=(0.0, 1.0, 0.0, 2.0))
+        courses = [m.data for _, m in self.h.got['course']]
+        rates = [m.data for _, m in self.h.got['turn_rate']]
+        assert courses and all(math.isfinite(c) for c in courses)
+        assert all(abs(r) <= 0.1 + 1e-12 for r in rates)
+        assert max(courses) - min(courses) < 1e-6               # steady: no oscillation
+        level, _, values = self.h.diagnostics()
+        assert values['goal in zone'] == 'true' and level == 1
+
+    def test_10_markers_show_zones_rings_gradient_and_goal(self):
+        self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0),
+                   marker(self.h.now_s(), 'sonar', 2, 100.0, 25.0, 20.0))   # overlapping
+        self.h.settle((0.0, 1.0, 0.0, 2.0), duration_s=0.8)
+        arrays = self.h.got['markers']
+        assert arrays
+        markers_ = arrays[-1][1].markers
+        assert markers_[0].action == Marker.DELETEALL
+        by_ns = {}
+        for m in markers_[1:]:
+            by_ns.setdefault(m.ns, []).append(m)
+            for p in m.points:
+                assert math.isfinite(p.x) and math.isfinite(p.y)
+        assert {'merged_zones', 'member_zones', 'blending_rings', 'gradient', 'goal'} <= set(by_ns)
+        merged = by_ns['merged_zones'][0]
+        assert merged.type == Marker.LINE_STRIP and merged.header.frame_id == 'map'
+        # The common zone contains both member zones: every member vertex inside it.
+        xs = [p.x for p in merged.points]
+        ys = [p.y for p in merged.points]
+        for member in by_ns['member_zones']:
+            for p in member.points:
+                assert min(xs) - 1e-6 <= p.x <= max(xs) + 1e-6
+                assert min(ys) - 1e-6 <= p.y <= max(ys) + 1e-6
+        assert by_ns['gradient'][0].type == Marker.ARROW
+
+    def test_11_refused_parameters_keep_the_old_value_and_good_ones_apply(self):
+        self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0))
+        pose = (0.0, 3.0, 0.0, 2.0)
+        (result,) = self.h.set_parameters(base_frame='map')            # cross-parameter rule
+        assert not result.successful and 'differ' in result.reason
+        (result,) = self.h.set_parameters(method='potential')
+        assert not result.successful and 'method' in result.reason
+        (result,) = self.h.set_parameters(rate_hz=1000.0)              # descriptor range
+        assert not result.successful
+        _, _, _, cmd_vel = self.h.settle(pose)
+        assert cmd_vel.header.frame_id == 'base_link'                  # old value kept
+        (result,) = self.h.set_parameters(safety_factor=4.0)           # live update
+        assert result.successful, result.reason
+        course = self.h.settle(pose)[0]
+        assert course.data == pytest.approx(
+            tangent_course((0.0, 3.0), (100.0, 0.0), 10.0 + 4.0 * 5.8), abs=1e-6)
+        (result,) = self.h.set_parameters(safety_factor=2.0)
+        assert result.successful
+
+
+class TestGuidanceNodeSimTime:
+    """A guidance_node on /clock (use_sim_time): setpoints on sim time, time jumping back."""
+
+    @classmethod
+    def setup_class(cls):
+        """Start the node and the test node (domain 18)."""
+        cls.h = Harness(18, {'method': 'geometric', 'odom_timeout': ODOM_TIMEOUT_S,
+                             'diagnostics_period': 0.5}, sim_time=True)
+
+    @classmethod
+    def teardown_class(cls):
+        """Stop both."""
+        cls.h.close()
+
+    def test_time_jump_backwards_clears_memory_and_guidance_carries_on(self):
+        h = self.h
+        pose = (0.0, 3.0, 0.0, 2.0)
+        h.pub_goal.publish(goal_msg(h.now_s(), 300.0, 0.0))
+        h.pub_obstacles.publish(marker_array(marker(h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0)))
+        course, _, gradient, _ = h.settle(pose)
+        assert course is not None, h.output()
+        assert yaw_of(gradient.header.stamp) > 999.0           # stamped with sim time
+        assert course.data > 0.1                               # avoiding the rock
+        _, _, values = h.diagnostics()
+        assert values['obstacles tracked'] == '1' and values['time jumps'] == '0'
+        h.sim_t = 5.0                                          # simulator restart
+        course, _, gradient, _ = h.settle(pose, duration_s=1.0)
+        assert course is not None
+        assert yaw_of(gradient.header.stamp) < 10.0
+        assert course.data == pytest.approx(math.atan2(-3.0, 300.0))   # the rock is forgotten
+        _, _, values = h.diagnostics()
+        assert values['time jumps'] == '1' and values['obstacles tracked'] == '0'
+        assert h.proc.poll() is None
