@@ -37,6 +37,13 @@ _COLOURS = ('tab:blue', 'tab:red', 'tab:green', 'tab:purple', 'tab:orange', 'tab
             'tab:pink', 'tab:olive', 'tab:cyan')
 
 
+def _umask() -> int:
+    """Return the process umask (mkstemp creates 0600 files; outputs get the usual mode)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _finite_pairs(a: Sequence[float], b: Sequence[float]) -> Tuple[list, list]:
     xs, ys = [], []
     for u, v in zip(a, b):
@@ -55,6 +62,7 @@ def _save(fig: Figure, out_path: str, dpi: int) -> str:
     try:
         with os.fdopen(fd, 'wb') as f:
             fig.savefig(f, format='png', dpi=dpi)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, out_path)
     except BaseException:
         if os.path.exists(tmp):
