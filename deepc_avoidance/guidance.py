@@ -66,7 +66,8 @@ def validate_params(params: GuidanceParams) -> None:
                          f'got {params.method!r}')
     positive = ('vehicle_length_m', 'cruise_speed_mps', 'max_turn_rate_radps',
                 'design_turn_rate_radps', 'apf_influence_m')
-    non_negative = ('safety_factor', 'ring_width_m', 'd_line_max_m', 'side_hysteresis_m')
+    non_negative = ('safety_factor', 'ring_width_m', 'inner_ring_m', 'd_line_max_m',
+                    'side_hysteresis_m')
     for name in positive + non_negative:
         v = getattr(params, name)
         if not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -137,6 +138,12 @@ class Guidance:
         """Remembered passing side per zone key (+1 left of the axis, -1 right)."""
         return dict(self._sides)
 
+    @property
+    def _ring_m(self) -> float:
+        """Ring width [m] of the method: inside the zone for geometric, outside for 2005."""
+        p = self._params
+        return p.inner_ring_m if p.method == 'geometric' else p.ring_width_m
+
     def _ensure_zones(self) -> None:
         if not self._dirty:
             return
@@ -192,10 +199,10 @@ class Guidance:
 
         inside_dir = self._merged_escape(points, m, d[rows, m], goal, side_of)
         g_m, sector = zone_field(p.method, points, goal, za, m, circulation(m),
-                                 p.ring_width_m, inside_dir)
+                                 self._ring_m, inside_dir)
         if nn is None:
             return g_m, sector, m, d[rows, m]
-        g_n, _ = zone_field(p.method, points, goal, za, nn, circulation(nn), p.ring_width_m)
+        g_n, _ = zone_field(p.method, points, goal, za, nn, circulation(nn), self._ring_m)
         d_m = np.maximum(d[rows, m], 0.0)
         d_n = np.maximum(d[rows, nn], 0.0)
         d_mn = np.linalg.norm(za.centre[m] - za.centre[nn], axis=-1)
@@ -358,11 +365,11 @@ class Guidance:
                                       np.array(goal), None)
             inside_dir = (float(esc[0, 0]), float(esc[0, 1]))
         ax, ay, sector = zone_field_point(p.method, px, py, gx, gy, *self._za.rows[m],
-                                          -side(m), p.ring_width_m, inside_dir)
+                                          -side(m), self._ring_m, inside_dir)
         if nn < 0:
             return ax, ay, sector, m, d_m
         bx, by, _ = zone_field_point(p.method, px, py, gx, gy, *self._za.rows[nn], -side(nn),
-                                     p.ring_width_m)
+                                     self._ring_m)
         row_m, row_n = self._za.rows[m], self._za.rows[nn]
         d_mn = math.hypot(row_m[0] - row_n[0], row_m[1] - row_n[1])
         dl = eq.d_line(max(d_m, 0.0), max(d_n, 0.0), d_mn)                 # eq. (15)

@@ -76,8 +76,11 @@ class GuidanceParams:
         max_turn_rate_radps: saturation of the turn-rate setpoint [rad/s].
         design_turn_rate_radps: turn rate the ``geometric`` zones are shaped for [rad/s]: every
             zone boundary gets a curvature radius >= cruise_speed / min(design, max) turn rate.
-        ring_width_m: width of the blending ring [m]: R_slid = R + width for ``geometric_2005``
-            (outside the zone, eq. 5); inside the zone, R - width .. R, for ``geometric``.
+        ring_width_m: R_slid - R [m], the blending ring of ``geometric_2005`` outside the zone
+            (eq. 5); 0 gives R_slid == R (no ring).
+        inner_ring_m: width [m] of the blending ring of ``geometric``, INSIDE the zone from
+            R - width to R (default: the default safety margin n L = 11.6 m, so the radial
+            escape is blended in across the margin and is pure at the obstacle itself).
         d_line_max_m: half width of the continuous switching band between two zones (eq. 16).
         side_hysteresis_m: lateral distance beyond the symmetry axis before the passing side
             of a zone may change [m].
@@ -93,6 +96,7 @@ class GuidanceParams:
     max_turn_rate_radps: float = 0.1
     design_turn_rate_radps: float = 0.1
     ring_width_m: float = 5.8
+    inner_ring_m: float = 11.6
     d_line_max_m: float = 10.0
     side_hysteresis_m: float = 5.8
     polygon_vertices: int = 16

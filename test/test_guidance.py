@@ -105,7 +105,7 @@ def _zone_points(g, rng, n):
     for z in g.zones:
         t = rng.uniform(0, 2 * np.pi, 16)
         circle = np.stack([np.cos(t), np.sin(t)], -1)
-        for scale in (0.0, 1e-9, 1.0 - p.ring_width_m / z.b_m, 1.0, 1.0 + p.ring_width_m / z.b_m):
+        for scale in (0.0, 1e-9, 1.0 - p.inner_ring_m / z.b_m, 1.0, 1.0 + p.ring_width_m / z.b_m):
             pts.append(eq.point_from_display_space(circle * scale, np.array([z.cx_m, z.cy_m]),
                                                    z.theta_rad, z.a_m, z.b_m))
     return np.vstack(pts)

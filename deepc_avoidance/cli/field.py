@@ -82,7 +82,7 @@ def draw(scenario: Scenario, methods: Sequence[str], out_path: str, grid: int = 
         for o in scenario.obstacles_at(0.0):
             ax.add_patch(Ellipse((o.x_m, o.y_m), 2 * o.a_m, 2 * o.b_m,
                                  angle=math.degrees(o.yaw_rad), color='0.45', zorder=3))
-        ring = g.params.ring_width_m
+        ring = g.params.inner_ring_m if method == 'geometric' else g.params.ring_width_m
         for z in g.zones:
             ax.add_patch(Ellipse((z.cx_m, z.cy_m), 2 * z.a_m, 2 * z.b_m,
                                  angle=math.degrees(z.theta_rad), fill=False,

@@ -14,7 +14,7 @@ ring of eq. (5) OUTSIDE the zone, between R and R_slid = R + ``ring_width_m``.
 ``geometric`` — the flyable construction of this package. Outside the zone the gradient lines
 are exactly the tangents and the goal rays, so a vehicle flies the shortest path around a convex
 zone: a straight tangent, the arc of the boundary, a straight line to the goal. The radial
-escape is blended in only INSIDE the zone, in a ring from R - ``ring_width_m`` to R, where the
+escape is blended in only INSIDE the zone, in a ring from R - ``inner_ring_m`` to R, where the
 outside direction is the boundary tangent in the chosen circulation (the limit of the tangent
 field at the boundary, so the field is continuous across it). Zones are shaped beforehand
 (``zones.shape_flyable``) so that their boundary curvature radius is at least
@@ -56,7 +56,7 @@ def zone_field(method: str, points: np.ndarray, goal: np.ndarray, za: ZoneArrays
         za: the zones as arrays.
         idx: (N,) zone index per point.
         circulation: (N,) +1 counter-clockwise / -1 clockwise passing, per point.
-        ring_width_m: width of the blending ring [m].
+        ring_width_m: width of the method's blending ring [m] (``inner_ring_m`` for geometric).
         inside_dir: optional (N, 2) world-frame escape directions replacing the radial escape
             of sector 3 (used inside a merged zone, where the nearest member leads out).
 
