@@ -79,10 +79,12 @@ echo "== perf" >&2
 "${BENCH[@]}" --perf --json "$OUT/perf.json" --markdown "$OUT/perf.md" > "$OUT/perf.txt"
 
 echo "== RESULTS.md" >&2
+REV=$(git describe --always --dirty 2>/dev/null || echo unknown)
 "$PY" -c 'import sys
 from deepc_avoidance.cli.benchmark import results_report
-sys.stdout.write(results_report(sys.argv[1], mc_seeds=int(sys.argv[2]), mc_seed0=int(sys.argv[3])))
-' "$OUT" "$MC_SEEDS" "$MC_SEED0" > "$TMP/RESULTS.md"
+sys.stdout.write(results_report(sys.argv[1], mc_seeds=int(sys.argv[2]), mc_seed0=int(sys.argv[3]),
+                                revision=sys.argv[4]))
+' "$OUT" "$MC_SEEDS" "$MC_SEED0" "$REV" > "$TMP/RESULTS.md"
 
 rm -rf docs/results.new
 mv "$OUT" docs/results.new
