@@ -50,6 +50,49 @@ def _bag_turn_rates(bag):
     return values, topics
 
 
+def _check_odom_and_sonar(bag, scenario):
+    """REP-105 twist (body frame) matches the motion; sonar markers are true detections."""
+    import math
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import get_typestore, Stores
+    from deepc_avoidance.sim.sonar import Sonar
+    odom, markers = [], []
+    with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for conn, _, raw in reader.messages():
+            if conn.topic == '/odom':
+                m = reader.deserialize(raw, conn.msgtype)
+                q = m.pose.pose.orientation
+                odom.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+                             m.pose.pose.position.x, m.pose.pose.position.y,
+                             2.0 * math.atan2(q.z, q.w), m.twist.twist.linear.x,
+                             m.twist.twist.linear.y, m.header.frame_id, m.child_frame_id))
+            elif conn.topic == '/obstacles':
+                m = reader.deserialize(raw, conn.msgtype)
+                markers.extend(m.markers)
+    odom.sort()
+    checked = 0
+    for a, b in zip(odom, odom[1:]):
+        dt = b[0] - a[0]
+        if not 0.0 < dt < 0.2:
+            continue
+        vx, vy = (b[1] - a[1]) / dt, (b[2] - a[2]) / dt
+        c, s = math.cos(b[3]), math.sin(b[3])
+        assert abs(c * b[4] - s * b[5] - vx) < 0.05 and abs(s * b[4] + c * b[5] - vy) < 0.05
+        checked += 1
+    assert checked > 100 and odom[0][6:] == ('map', 'base_link')
+    assert markers, 'the sonar saw nothing'
+    sonar = Sonar(scenario.sonar)
+    by_time = {round(o[0], 3): o for o in odom}
+    for mk in markers:
+        assert (mk.ns, mk.type, mk.header.frame_id) == ('sonar', 3, 'map')
+        (spec,) = [o for o in scenario.obstacles if o.obstacle_id == mk.id]
+        assert mk.scale.x == pytest.approx(2.0 * spec.a)
+        pose = by_time.get(round(mk.header.stamp.sec + mk.header.stamp.nanosec * 1e-9, 3))
+        if pose is not None:   # seen from the pose of its ping: within range and view
+            assert sonar.visible(spec.at(pose[0]), pose[1], pose[2], pose[3])
+
+
 def _mcap_count(bag):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
@@ -90,6 +133,8 @@ def test_closed_loop_over_dds_reaches_goal_without_collision(tmp_path, name, dom
             '/guidance/course', '/guidance/turn_rate', '/guidance/gradient',
             '/guidance/cmd_vel', '/diagnostics'} <= topics
     assert _mcap_count(str(bag)) > 100
+    if name == 'single_circle':
+        _check_odom_and_sonar(str(bag), scenario)
     for suffix in ('_paths.png', '_turn_rate.png'):
         png = tmp_path / ('summary' + suffix)
         assert png.read_bytes()[:4] == b'\x89PNG'
