@@ -105,6 +105,8 @@ def deform(zone: SafetyZone, v_obst: Tuple[float, float], v_current: Tuple[float
     # tilted ellipse it may miss a sliver, so grow it about its centre until it contains it.
     grown = SafetyZone(zone.key, float(centre[0]), float(centre[1]), a, b, theta,
                        zone.members, zone.member_zones)
+    if zone.a_m - zone.b_m <= 1e-9 * zone.a_m:
+        return grown
     x = eq.to_display_space(_boundary(zone, 96), centre, theta, a, b)
     scale = float(np.sqrt(np.max(np.sum(x * x, axis=-1))))
     if scale > 1.0 + 1e-9:
