@@ -20,7 +20,9 @@ Collisions are detected against the true obstacle shapes (hull = circle of diame
 ends at the goal (scenario ``goal_tolerance``) or at ``max_time``; the node then writes the
 summary JSON (parameter ``summary``, INTERFACE.md result fields) and exits 0. Before starting,
 it waits up to ``wait_for_guidance`` wall seconds for a subscriber of ``odom`` and a publisher of
-``guidance/turn_rate`` (time stands still at 0 meanwhile).
+``guidance/turn_rate`` (time stands still at 0 meanwhile). Once setpoints flow, simulated time
+also waits (up to 2 s wall) whenever the newest setpoint is older than ``max_setpoint_lag``, so
+a CPU-starved guidance at a high real-time factor still steers at its own rate.
 
 Compute-time fields of the summary (``mean_step_us``, ``p99_step_us``) come from the guidance's
 ``/diagnostics`` ('compute time per step [us]', sampled at the diagnostics rate); ``steps`` is
@@ -75,9 +77,17 @@ PARAMETERS: Dict[str, Any] = {
     'seed': (0, 'seed of the sonar noise and dropouts', '', (0, 2 ** 31 - 1)),
     'setpoint_timeout': (1.0, 'setpoints older than this: hold the course, no feed-forward',
                          's', (0.01, 100.0)),
+    'max_setpoint_lag': (0.5, 'once setpoints flow, simulated time waits (up to 2 s wall) when '
+                         'the newest is older than this (a CPU-starved guidance at a high '
+                         'real-time factor still steers at its rate; 0: never wait)', 's',
+                         (0.0, 100.0)),
     'wait_for_guidance': (10.0, 'wall time to wait for the guidance before starting (0: none)',
                           's', (0.0, 600.0)),
 }
+
+
+SYNC_WAIT_WALL_S = 2.0
+"""Longest wall-time wait for a lagging guidance before running on without it [s]."""
 
 
 class ConfigError(Exception):
@@ -202,6 +212,8 @@ class SimVehicleNode(Node):
         self.reached = False
         self.done = False
         self.summary: Optional[Dict[str, Any]] = None
+        self.sync_waits = 0
+        self.sync_given_up = False
         self.wall_start = time.monotonic()
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -231,6 +243,13 @@ class SimVehicleNode(Node):
             self.turn_rate_radps = float(msg.data)
             self.setpoint_t_s = self.t_s
             self.turn_rate_log.append(float(msg.data))
+            self.sync_given_up = False
+
+    def lagging(self) -> bool:
+        """Tell whether simulated time should wait for the guidance's next setpoint."""
+        lag = float(self.p['max_setpoint_lag'])
+        return (lag > 0.0 and not self.sync_given_up and self.course_rad is not None
+                and self.t_s - self.setpoint_t_s > lag)
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
@@ -363,6 +382,7 @@ class SimVehicleNode(Node):
         row['wall_time_s'] = wall
         row['real_time_factor'] = self.rtf
         row['collision_time'] = self.collided_at
+        row['sync_waits'] = self.sync_waits
         self.summary = row
         self.done = True
         self.get_logger().info(format_row(row))
@@ -395,6 +415,13 @@ def run(node: SimVehicleNode, executor: Executor) -> None:
     period = node.dt_s / node.rtf
     start = time.monotonic()
     while rclpy.ok() and not node.done:
+        if node.lagging():
+            node.sync_waits += 1
+            give_up = time.monotonic() + SYNC_WAIT_WALL_S
+            while node.lagging() and time.monotonic() < give_up:
+                executor.spin_once(timeout_sec=0.005)
+            node.sync_given_up = node.lagging()
+            start = time.monotonic() - node.k * period     # no sprint to catch up
         target = start + (node.k + 1) * period
         while True:
             remaining = target - time.monotonic()
