@@ -43,11 +43,13 @@ from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
@@ -216,6 +218,7 @@ class SimVehicleNode(Node):
         self.sync_given_up = False
         self.wall_start = time.monotonic()
 
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_clock = self.create_publisher(Clock, '/clock', reliable)
         self.pub_odom = self.create_publisher(Odometry, 'odom', reliable)
@@ -230,6 +233,22 @@ class SimVehicleNode(Node):
         self.get_logger().info(
             f'sim_vehicle: scenario {self.scenario.name}, {len(self.scenario.obstacles)} '
             f'obstacles, real-time factor {self.rtf:g}, sonar frame {p["obstacles_frame"]}')
+
+    def _on_set_parameters(self, parameters: List[Parameter]) -> SetParametersResult:
+        """Accept real_time_factor (from the next step on) and use_sim_time; refuse the rest."""
+        for param in parameters:
+            if param.name == 'real_time_factor':
+                value = param.value
+                if not (isinstance(value, float) and math.isfinite(value) and value > 0.0):
+                    return SetParametersResult(successful=False,
+                                               reason='real_time_factor must be a float > 0')
+            elif param.name != 'use_sim_time':
+                return SetParametersResult(successful=False,
+                                           reason=f'{param.name} is read at start only')
+        for param in parameters:
+            if param.name == 'real_time_factor':
+                self.rtf = float(param.value)
+        return SetParametersResult(successful=True)
 
     # -- inputs -------------------------------------------------------------------------------
 
@@ -415,6 +434,9 @@ def run(node: SimVehicleNode, executor: Executor) -> None:
     period = node.dt_s / node.rtf
     start = time.monotonic()
     while rclpy.ok() and not node.done:
+        if node.dt_s / node.rtf != period:      # real_time_factor changed at run time
+            period = node.dt_s / node.rtf
+            start = time.monotonic() - node.k * period
         if node.lagging():
             node.sync_waits += 1
             give_up = time.monotonic() + SYNC_WAIT_WALL_S
