@@ -15,6 +15,7 @@ import sys
 import time
 
 from builtin_interfaces.msg import Time
+from deepc_avoidance.ros.guidance_node import PARAMETERS
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
@@ -29,9 +30,11 @@ from ros_helpers import current_msg, goal_msg, marker, marker_array, odom_msg
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from visualization_msgs.msg import Marker, MarkerArray
+import yaml
 
 R_ZONE_M = 10.0 + 2.0 * 5.8     # rock radius 10 m + n * L (geometric_2005 keeps it exact)
 ODOM_TIMEOUT_S = 0.5
+PARAMS_FILE = Path(__file__).resolve().parents[1] / 'config' / 'guidance.yaml'
 MAX_MARKERS = 400               # markers used per message (the node's max_markers)
 
 
@@ -68,10 +71,13 @@ def yaw_of(odom_stamp) -> float:
 class Harness:
     """A guidance_node process and a test node talking to it."""
 
-    def __init__(self, domain_id: int, params: dict, sim_time: bool = False) -> None:
+    def __init__(self, domain_id: int, params: dict, sim_time: bool = False,
+                 params_file: Path = None) -> None:
         """Start the node process and the test node; wait for the node's first diagnostics."""
         exe = find_executable()
         args = [str(exe), '--ros-args', '--log-level', 'warn']
+        if params_file is not None:
+            args += ['--params-file', str(params_file)]
         for name, value in params.items():
             args += ['-p', f'{name}:={value}']
         if sim_time:
@@ -227,6 +233,30 @@ def tangent_course(vehicle_xy, centre_xy, radius_m, side=+1.0) -> float:
     return math.atan2(dy, dx) + side * math.asin(radius_m / math.hypot(dx, dy))
 
 
+def test_parameters_file_lists_every_parameter_with_its_default():
+    values = yaml.safe_load(PARAMS_FILE.read_text())['/**']['ros__parameters']
+    assert set(values) == set(PARAMETERS)
+    for name, (default, _, _, _) in PARAMETERS.items():
+        assert values[name] == default and type(values[name]) is type(default), name
+
+
+def test_help_lists_the_parameters_and_exits_zero():
+    exe = find_executable()
+    done = subprocess.run([str(exe), '--help'], env=node_env(exe, 29), capture_output=True,
+                          text=True, timeout=30)
+    assert done.returncode == 0
+    assert 'odom_timeout' in done.stdout and 'usage: guidance_node' in done.stdout
+
+
+def test_invalid_start_parameters_exit_non_zero_with_one_line():
+    exe = find_executable()
+    done = subprocess.run([str(exe), '--ros-args', '-p', 'base_frame:=map'],
+                          env=node_env(exe, 29), capture_output=True, text=True, timeout=30)
+    assert done.returncode == 2
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and 'must differ' in lines[0], done.stderr
+
+
 class TestGuidanceNode:
     """One wall-clock guidance_node process (method geometric_2005) serving every check."""
 
@@ -266,7 +296,8 @@ class TestGuidanceNode:
         # The gradient carries the stamp of the odometry it was computed for.
         for _, g in self.h.got['gradient']:
             assert (g.header.stamp.sec, g.header.stamp.nanosec) in self.h.sent_stamps
-        assert cmd_vel.header.stamp == gradient.header.stamp
+        for _, c in self.h.got['cmd_vel']:
+            assert (c.header.stamp.sec, c.header.stamp.nanosec) in self.h.sent_stamps
 
     def test_02_tangent_to_a_blocking_circle(self):
         self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0))
@@ -382,6 +413,7 @@ class TestGuidanceNode:
             h.spin(0.05, odom=pose)
             assert h.proc.poll() is None, h.output()
         course, turn_rate, gradient, cmd_vel = h.settle(pose, duration_s=1.0)
+        assert course is not None, h.diagnostics()
         assert all_finite(course, turn_rate, gradient, cmd_vel)
         assert course.data == pytest.approx(expected, abs=1e-6)   # the good rock still guides
         _, _, values = h.diagnostics()
@@ -393,12 +425,15 @@ class TestGuidanceNode:
         # The first MAX_MARKERS of the big message plus the rock and the tilted one are tracked.
         assert values['obstacles tracked'] == str(MAX_MARKERS + 2)
         self.world(rock)                                      # DELETEALL: back to one rock
-        assert h.settle(pose)[0].data == pytest.approx(expected, abs=1e-6)
+        course = h.settle(pose)[0]
+        assert course is not None, h.diagnostics()
+        assert course.data == pytest.approx(expected, abs=1e-6)
 
     def test_08_goal_reached_stops_and_a_new_goal_restarts(self):
         self.world(goal=(10.0, 0.0))
-        self.h.clear()
-        self.h.spin(0.6, odom=(7.0, 0.0, 0.0, 2.0))            # 3 m from the goal < 5 m
+        self.h.spin(0.3, odom=(7.0, 0.0, 0.0, 2.0))            # 3 m from the goal < 5 m
+        self.h.clear()                                         # (drop what was in flight)
+        self.h.spin(0.6, odom=(7.0, 0.0, 0.0, 2.0))
         assert self.h.got['course'] == []
         assert self.h.diagnostics()[1].startswith('goal reached')
         self.world(goal=(200.0, 0.0))
@@ -421,10 +456,13 @@ class TestGuidanceNode:
         self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0),
                    marker(self.h.now_s(), 'sonar', 2, 100.0, 25.0, 20.0))   # overlapping
         self.h.settle((0.0, 1.0, 0.0, 2.0), duration_s=0.8)
-        arrays = self.h.got['markers']
-        assert arrays
-        markers_ = arrays[-1][1].markers
-        assert markers_[0].action == Marker.DELETEALL
+        # Zones are (re)drawn, after a DELETEALL, whenever they change; in between only the
+        # arrow and the goal are replaced.
+        full = [m for _, m in self.h.got['markers'] if m.markers[0].action == Marker.DELETEALL]
+        partial = [m for _, m in self.h.got['markers'] if m.markers[0].action != Marker.DELETEALL]
+        assert full and partial
+        assert {m.ns for m in partial[-1].markers} == {'gradient', 'goal'}
+        markers_ = full[-1].markers
         by_ns = {}
         for m in markers_[1:]:
             by_ns.setdefault(m.ns, []).append(m)
@@ -468,8 +506,8 @@ class TestGuidanceNodeSimTime:
     @classmethod
     def setup_class(cls):
         """Start the node and the test node (domain 18)."""
-        cls.h = Harness(18, {'method': 'geometric', 'odom_timeout': ODOM_TIMEOUT_S,
-                             'diagnostics_period': 0.5}, sim_time=True)
+        cls.h = Harness(18, {'odom_timeout': ODOM_TIMEOUT_S, 'diagnostics_period': 0.5},
+                        sim_time=True, params_file=PARAMS_FILE)
 
     @classmethod
     def teardown_class(cls):
@@ -487,6 +525,7 @@ class TestGuidanceNodeSimTime:
         assert course.data > 0.1                               # avoiding the rock
         _, _, values = h.diagnostics()
         assert values['obstacles tracked'] == '1' and values['time jumps'] == '0'
+        assert values['method'] == 'geometric'                 # from the parameters file
         h.sim_t = 5.0                                          # simulator restart
         course, _, gradient, _ = h.settle(pose, duration_s=1.0)
         assert course is not None

@@ -77,6 +77,10 @@ PARAMETERS: Dict[str, Tuple[Any, str, str, Optional[Tuple[float, float]]]] = {
 }
 
 
+ZONES_REDRAW_S = 5.0
+"""Unchanged zones are redrawn this often, for RViz/Foxglove instances that join late [s]."""
+
+
 class ConfigError(Exception):
     """A parameter set the node cannot start with (one-line message)."""
 
@@ -177,6 +181,9 @@ class GuidanceNode(Node):
 
         self._last_state = ''
         self._last_markers_s: Optional[float] = None
+        self._zones_drawn_s: Optional[float] = None
+        self._drawn_zones: tuple = ()
+        self._drawn_key: Tuple[str, float] = ('', 0.0)
         self._rejected_total = 0
         self._timer = self.create_timer(1.0 / params.rate_hz, self._on_timer)
         self._diag_timer = self.create_timer(float(values['diagnostics_period']),
@@ -295,11 +302,25 @@ class GuidanceNode(Node):
         self._last_markers_s = now_s
         p = self.session.params
         goal = self.session.goal
-        self.pub_markers.publish(messages.zone_markers(
-            self.session.zones, method=p.guidance.method, ring_width_m=p.guidance.ring_width_m,
-            stamp=messages.time_from_s(now_s), world_frame=p.world_frame, vehicle_xy=vehicle_xy,
-            gradient_xy=gradient_xy, goal_xy=(goal.x_m, goal.y_m) if goal else None,
-            goal_tolerance_m=p.goal_tolerance_m))
+        zones = self.session.zones
+        common = {'stamp': messages.time_from_s(now_s), 'world_frame': p.world_frame,
+                  'vehicle_xy': vehicle_xy, 'gradient_xy': gradient_xy,
+                  'goal_xy': (goal.x_m, goal.y_m) if goal else None,
+                  'goal_tolerance_m': p.goal_tolerance_m}
+        # Zones are redrawn only when they change (or every ZONES_REDRAW_S for late joiners);
+        # otherwise only the arrow and the goal are replaced.
+        if ((zones is not self._drawn_zones and zones != self._drawn_zones)
+                or self._drawn_key != (p.guidance.method, p.guidance.ring_width_m)
+                or self._zones_drawn_s is None
+                or not 0.0 <= now_s - self._zones_drawn_s < ZONES_REDRAW_S):
+            self._drawn_zones = zones
+            self._drawn_key = (p.guidance.method, p.guidance.ring_width_m)
+            self._zones_drawn_s = now_s
+            self.pub_markers.publish(messages.zone_markers(
+                zones, method=p.guidance.method, ring_width_m=p.guidance.ring_width_m,
+                **common))
+        else:
+            self.pub_markers.publish(messages.vehicle_markers(**common))
 
     def _log_state(self, state: str) -> None:
         logger = self.get_logger()

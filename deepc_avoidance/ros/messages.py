@@ -20,11 +20,12 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..session import cmd_vel_turn_rate
 from ..types import GuidanceOutput, SafetyZone
 
-ELLIPSE_POINTS = 48
+ELLIPSE_POINTS = 36
 """Vertices of a drawn ellipse (LINE_STRIP, closed)."""
 
-MAX_DRAWN_ZONES = 300
-"""Zones drawn per MarkerArray (the nearest to the vehicle), to bound the message size."""
+MAX_DRAWN_ZONES = 50
+"""Zones drawn per MarkerArray (the nearest to the vehicle): building and serialising a Point
+costs microseconds in Python, and 300 zones with rings cost ~0.7 s per MarkerArray."""
 
 ARROW_LENGTH_M = 20.0
 """Length of the drawn gradient arrow [m]."""
@@ -160,8 +161,8 @@ def zone_markers(zones: Sequence[SafetyZone], *, method: str, ring_width_m: floa
     clear.action = Marker.DELETEALL
     out.markers.append(clear)
     drawn: Iterable[SafetyZone] = zones
-    if len(zones) > MAX_DRAWN_ZONES and vehicle_xy is not None:
-        vx, vy = vehicle_xy
+    if len(zones) > MAX_DRAWN_ZONES:
+        vx, vy = vehicle_xy if vehicle_xy is not None else (0.0, 0.0)
         drawn = sorted(zones, key=lambda z: math.hypot(z.cx_m - vx, z.cy_m - vy))
         drawn = drawn[:MAX_DRAWN_ZONES]
     ids: Dict[str, int] = {}
@@ -186,6 +187,24 @@ def zone_markers(zones: Sequence[SafetyZone], *, method: str, ring_width_m: floa
             add(_line_strip('blending_rings', 0, stamp, world_frame, ellipse_points(
                 zone.cx_m, zone.cy_m, k * zone.a_m, k * zone.b_m, zone.theta_rad), 0.2,
                 _color(1.0, 0.9, 0.2, 0.6)))
+    for m in vehicle_markers(stamp=stamp, world_frame=world_frame, vehicle_xy=vehicle_xy,
+                             gradient_xy=gradient_xy, goal_xy=goal_xy,
+                             goal_tolerance_m=goal_tolerance_m).markers:
+        out.markers.append(m)
+    return out
+
+
+def vehicle_markers(*, stamp: Time, world_frame: str,
+                    vehicle_xy: Optional[Tuple[float, float]] = None,
+                    gradient_xy: Optional[Tuple[float, float]] = None,
+                    goal_xy: Optional[Tuple[float, float]] = None,
+                    goal_tolerance_m: float = 0.0) -> MarkerArray:
+    """
+    Build the markers that change every step: the gradient arrow and the goal disc.
+
+    They replace (same ns/id) the ones of the last ``zone_markers`` without redrawing the zones.
+    """
+    out = MarkerArray()
     if vehicle_xy is not None and gradient_xy is not None:
         x0, y0 = vehicle_xy
         x1, y1 = x0 + ARROW_LENGTH_M * gradient_xy[0], y0 + ARROW_LENGTH_M * gradient_xy[1]
@@ -200,7 +219,7 @@ def zone_markers(zones: Sequence[SafetyZone], *, method: str, ring_width_m: floa
             arrow.points = [Point(x=x0, y=y0, z=0.0), Point(x=x1, y=y1, z=0.0)]
             arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.8, 1.6, 3.0
             arrow.color = _color(0.1, 0.6, 1.0)
-            add(arrow)
+            out.markers.append(arrow)
     if goal_xy is not None and all(math.isfinite(v) for v in goal_xy):
         goal = Marker()
         goal.header.stamp = stamp
@@ -214,7 +233,7 @@ def zone_markers(zones: Sequence[SafetyZone], *, method: str, ring_width_m: floa
         goal.scale.x = goal.scale.y = diameter
         goal.scale.z = 0.5
         goal.color = _color(0.1, 0.9, 0.2, 0.5)
-        add(goal)
+        out.markers.append(goal)
     return out
 
 
