@@ -208,10 +208,10 @@ def _node_like_recording(params, *, phase_ns=49_900_000, duration_s=40.0):
     Simulate the node and the recorder with their own timing and write what a recorder logs.
 
     Odometry at 20 Hz (published at t, logged at t + 0.1 ms, received by the node at
-    t + 0.2 ms), sonar obstacles at 2 Hz (one moving), a current; the node ticks at
-    ``phase_ns`` + k / rate_hz on the GuidanceSession and its outputs are logged 0.3 ms later.
-    With a phase just before an odometry publication, a newer odometry sample is logged before
-    the gradient computed on the older one (the alignment must hold it back).
+    t + 0.2 ms; from 20 s to 24 s the recorder logs it 2 s late), sonar obstacles at 2 Hz (one
+    moving), a current; the node ticks at ``phase_ns`` + k / rate_hz on the GuidanceSession and
+    its outputs are logged 0.3 ms later. With a phase just before an odometry publication, a
+    newer odometry sample is logged before the gradient computed on the older one.
     """
     events = []  # (node receive time ns, kind, message, recorder log time ns, topic)
     events.append((0, 'goal', B.pose_stamped_msg(0, 'map', 250.0, 0.0), 100_000, '/goal_pose'))
@@ -221,8 +221,11 @@ def _node_like_recording(params, *, phase_ns=49_900_000, duration_s=40.0):
     for t_ns in range(0, end_ns, 50 * MS):
         t_s = t_ns * 1e-9
         odom = B.odometry_msg(t_ns, 2.0 * t_s, 1.0 + 0.05 * t_s, 0.02, 2.0, 0.1)
-        events.append((t_ns + 200_000, 'odom', odom, t_ns + 100_000, '/odom'))
-    for t_ns in range(250 * MS, end_ns, 500 * MS):  # stamp 0 would mean 'unstamped' (RViz)
+        backlog_ns = 2_000 * MS if 20.0 <= t_s < 24.0 else 0  # the recorder falls behind
+        events.append((t_ns + 200_000, 'odom', odom, t_ns + 100_000 + backlog_ns, '/odom'))
+    # Sonar scans 10 ms before an odometry sample: the node ticks on the older sample with the
+    # newer scan already received (stamped after the sample it uses).
+    for t_ns in range(240 * MS, end_ns, 500 * MS):
         t_s = t_ns * 1e-9
         obs = [{'id': 1, 'x': 60.0, 'y': -2.0, 'radius': 6.0},
                {'id': 2, 'x': 95.0 - 0.5 * t_s, 'y': 12.0, 'a': 9.0, 'b': 5.0, 'yaw': 0.3}]
@@ -280,6 +283,7 @@ def test_compare_passes_on_a_node_like_recording_and_a_perturbed_parameter_fails
     with B.BagReader(bag) as reader:
         cmp = R.compare(reader, R.session_params(R.parameters_from_yaml(str(good))))
     assert cmp.recorded == cmp.matched > 350 and cmp.unmatched == 0 and not cmp.missing
+    assert cmp.reordered >= 70  # every scan stamped after the sample the node used
     assert all(d.value == 0.0 for d in cmp.worst.values())
     assert set(cmp.worst) == {'course', 'turn_rate', 'gradient', 'cmd_vel'}
 

@@ -43,7 +43,7 @@ EXIT_OK = 0
 EXIT_COMPARE_FAILED = 1
 EXIT_ERROR = 2
 
-DEFAULT_TOLERANCE = 1e-3
+DEFAULT_TOLERANCE = 1e-6
 """Default ``--tolerance``: rad for course and gradient direction, rad/s for rates."""
 
 NODE_NAME = 'guidance_node'
@@ -241,9 +241,25 @@ def _clearance(obstacles: Sequence[Obstacle], x_m: float, y_m: float) -> Optiona
     return best if math.isfinite(best) else None
 
 
-def _feed(session: GuidanceSession, message: BagMessage) -> bool:
-    """Hand one input message to the session at its log time; return the session's verdict."""
-    now_s = message.log_time_ns * 1e-9
+def _stamp_of(message: BagMessage) -> int:
+    """Return the stamp of an input [ns] (first marker's for obstacles; log time if unstamped)."""
+    msg = message.msg
+    try:
+        if message.role == 'obstacles':
+            stamp = stamp_ns(msg.markers[0].header.stamp) if len(msg.markers) else 0
+        else:
+            stamp = stamp_ns(msg.header.stamp)
+    except (AttributeError, TypeError, ValueError):
+        stamp = 0
+    if message.role == 'odom':
+        return stamp  # odometry stamped 0 is the start of sim time, not 'unstamped'
+    return stamp if stamp > 0 else message.log_time_ns
+
+
+def _feed(session: GuidanceSession, message: BagMessage, now_s: Optional[float] = None) -> bool:
+    """Hand one input message to the session at ``now_s`` (default: its log time)."""
+    if now_s is None:
+        now_s = message.log_time_ns * 1e-9
     if message.role == 'odom':
         return session.on_odom(message.msg, now_s)
     if message.role == 'obstacles':
@@ -375,11 +391,8 @@ class _Recorded:
     odom_index: int
     gradient_xy: Tuple[float, float]
     course_rad: Optional[float] = None
-    course_gap_ns: int = 0
     turn_rate_radps: Optional[float] = None
-    turn_gap_ns: int = 0
     cmd: Optional[Tuple[float, float]] = None
-    cmd_gap_ns: int = 0
 
 
 @dataclass
@@ -408,35 +421,51 @@ class CompareResult:
 
     :ivar recorded: recorded ``guidance/gradient`` messages.
     :ivar matched: those replayed (for exactly their odometry sample).
-    :ivar unmatched: those whose odometry sample is not in the bag.
-    :ivar missing: those for which the replay gave no setpoint, by tick state.
+    :ivar unmatched: those whose odometry sample is not in the bag (skipped).
+    :ivar before_inputs: those recorded before the bag holds the goal the node evidently had
+        (skipped: the recorder started late).
+    :ivar missing: those for which the replay gave no setpoint although it had the inputs,
+        by tick state (a failure).
+    :ivar reordered: matched only when the node is taken to have received inputs stamped up to
+        ``window_s`` after the odometry sample as well.
     :ivar worst: channel -> worst deviation.
     :ivar tolerance: the tolerance applied.
+    :ivar window_s: the arrival-order window [s].
     """
 
     recorded: int = 0
     matched: int = 0
     unmatched: int = 0
+    before_inputs: int = 0
     missing: Counter = field(default_factory=Counter)
+    reordered: int = 0
     worst: Dict[str, Deviation] = field(default_factory=dict)
     tolerance: float = DEFAULT_TOLERANCE
+    window_s: float = 0.0
     start_ns: int = 0
 
     @property
     def passed(self) -> bool:
-        """Return True when every channel is within tolerance and nothing is missing."""
-        return (self.matched > 0 and not self.missing
+        """Return True when at least half was compared, within tolerance, nothing missing."""
+        return (self.matched > 0 and 2 * self.matched >= self.recorded and not self.missing
                 and all(d.value <= self.tolerance for d in self.worst.values()))
 
     def describe(self) -> str:
-        """Return the one-paragraph human verdict."""
+        """Return the human verdict (a few lines)."""
         parts = [f'compare: {self.recorded} recorded setpoints, {self.matched} replayed for the '
                  f'same odometry sample']
+        if self.reordered:
+            parts.append(f'{self.reordered} of them with inputs stamped up to '
+                         f'{self.window_s * 1e3:g} ms after the odometry sample')
         if self.unmatched:
-            parts.append(f'{self.unmatched} without their odometry sample in the bag (skipped)')
+            parts.append(f'{self.unmatched} skipped (their odometry sample is not in the bag)')
+        if self.before_inputs:
+            parts.append(f'{self.before_inputs} skipped (recorded before the bag holds a goal)')
         if self.missing:
-            parts.append('no replayed setpoint for ' + ', '.join(
+            parts.append('NO replayed setpoint for ' + ', '.join(
                 f'{n} ({state})' for state, n in sorted(self.missing.items())))
+        if self.recorded and 2 * self.matched < self.recorded:
+            parts.append('FEWER THAN HALF compared')
         lines = ['; '.join(parts)]
         for name in ('course', 'turn_rate', 'gradient', 'cmd_vel'):
             d = self.worst.get(name)
@@ -457,8 +486,9 @@ class CompareResult:
     def as_dict(self) -> Dict[str, Any]:
         """Return the result as JSON-ready values."""
         return {
-            'passed': self.passed, 'tolerance': self.tolerance, 'recorded': self.recorded,
-            'matched': self.matched, 'unmatched': self.unmatched,
+            'passed': self.passed, 'tolerance': self.tolerance, 'window_s': self.window_s,
+            'recorded': self.recorded, 'matched': self.matched, 'reordered': self.reordered,
+            'unmatched': self.unmatched, 'before_inputs': self.before_inputs,
             'missing': dict(self.missing),
             'worst': {name: {'deviation': d.value, 'count': d.count,
                              't_s': (d.log_ns - self.start_ns) * 1e-9,
@@ -468,152 +498,235 @@ class CompareResult:
         }
 
 
-def _pair(records: List[_Recorded], logs: List[int], log_ns: int, max_gap_ns: int
-          ) -> Optional[_Recorded]:
-    """Return the record whose gradient log time is nearest ``log_ns`` (within the gap)."""
-    i = bisect.bisect_left(logs, log_ns)
-    best = None
-    for j in (i - 1, i):
-        if 0 <= j < len(records):
-            gap = abs(logs[j] - log_ns)
-            if gap <= max_gap_ns and (best is None or gap < abs(best.log_ns - log_ns)):
-                best = records[j]
-    return best
+def _recorded_value(role: str, msg: Any) -> Tuple[float, ...]:
+    """Return the compared values of a recorded output message."""
+    if role == 'cmd_vel':
+        return (float(msg.twist.linear.x), float(msg.twist.angular.z),
+                float(stamp_ns(msg.header.stamp)))
+    return (float(msg.data),)
+
+
+def _pair_outputs(records: List[_Recorded], role: str,
+                  messages: List[Tuple[int, Tuple[float, ...]]], max_gap_ns: int) -> None:
+    """
+    Pair the recorded ``course``/``turn_rate``/``cmd_vel`` messages with the gradient records.
+
+    The node publishes the four outputs of a tick one after the other, so the k-th message of a
+    topic belongs to the (k + offset)-th gradient, where the offset counts messages the
+    recorder lost on one topic but not the other (at discovery). The offset is the one that
+    pairs the most messages consistently: log times within ``max_gap_ns``, the course equal to
+    the direction of the gradient, the cmd_vel stamped with the gradient's odometry stamp.
+    """
+    n, m = len(records), len(messages)
+    if not n or not m:
+        return
+
+    def good(k: int, j: int) -> bool:
+        rec = records[j]
+        log_ns, value = messages[k]
+        if abs(rec.log_ns - log_ns) > max_gap_ns:
+            return False
+        if role == 'course':
+            direction = math.atan2(rec.gradient_xy[1], rec.gradient_xy[0])
+            return abs(wrap_angle(value[0] - direction)) <= 1e-6
+        if role == 'cmd_vel':
+            return int(value[2]) == 0 or abs(int(value[2]) - rec.odom_stamp_ns) <= 1000
+        return True
+
+    offsets = sorted({o for base in (0, n - m) for o in range(base - 3, base + 4)})
+    best_key, best_pairs = None, []
+    for off in offsets:
+        pairs = [(k, k + off) for k in range(max(0, -off), min(m, n - off)) if good(k, k + off)]
+        gap = sum(abs(records[j].log_ns - messages[k][0]) for k, j in pairs)
+        key = (-len(pairs), gap)
+        if best_key is None or key < best_key:
+            best_key, best_pairs = key, pairs
+    for k, j in best_pairs:
+        value = messages[k][1]
+        if role == 'course':
+            records[j].course_rad = value[0]
+        elif role == 'turn_rate':
+            records[j].turn_rate_radps = value[0]
+        else:
+            records[j].cmd = (value[0], value[1])
 
 
 def _recorded_ticks(reader: BagReader, period_ns: int) -> List[_Recorded]:
-    """Read the recorded outputs and the odometry stamps; one record per recorded gradient."""
-    odom_index: Dict[int, int] = {}
-    odom_stamps: List[int] = []
+    """Read the recorded outputs: one record per recorded gradient, the others paired to it."""
     records: List[_Recorded] = []
-    others: List[BagMessage] = []
-    for message in reader.messages(['odom'] + list(OUTPUT_ROLES)):
-        if message.role == 'odom':
-            s = stamp_ns(message.msg.header.stamp)
-            odom_index.setdefault(s, len(odom_stamps))
-            odom_stamps.append(s)
-        elif message.role == 'gradient':
+    others: Dict[str, List[Tuple[int, Tuple[float, ...]]]] = {r: [] for r in OUTPUT_ROLES}
+    for message in reader.messages(list(OUTPUT_ROLES)):
+        if message.role == 'gradient':
             v = message.msg.vector
             records.append(_Recorded(message.log_time_ns, stamp_ns(message.msg.header.stamp), -1,
                                      (float(v.x), float(v.y))))
         else:
-            others.append(message)
-    sorted_stamps = sorted(odom_index)
-    for rec in records:
-        index = odom_index.get(rec.odom_stamp_ns)
-        if index is None and sorted_stamps:  # float round trips elsewhere: nearest within 1 us
-            i = bisect.bisect_left(sorted_stamps, rec.odom_stamp_ns)
-            near = [sorted_stamps[j] for j in (i - 1, i) if 0 <= j < len(sorted_stamps)]
-            best = min(near, key=lambda s: abs(s - rec.odom_stamp_ns))
-            if abs(best - rec.odom_stamp_ns) <= 1000:
-                index = odom_index[best]
-        rec.odom_index = -1 if index is None else index
+            others[message.role].append((message.log_time_ns,
+                                         _recorded_value(message.role, message.msg)))
     records.sort(key=lambda r: r.log_ns)
-    logs = [r.log_ns for r in records]
-    half = period_ns // 2
-    for message in others:
-        rec = _pair(records, logs, message.log_time_ns, half)
-        if rec is None:
-            continue
-        gap = abs(rec.log_ns - message.log_time_ns)
-        if message.role == 'course' and (rec.course_rad is None or gap < rec.course_gap_ns):
-            rec.course_rad, rec.course_gap_ns = float(message.msg.data), gap
-        elif message.role == 'turn_rate' and (rec.turn_rate_radps is None
-                                              or gap < rec.turn_gap_ns):
-            rec.turn_rate_radps, rec.turn_gap_ns = float(message.msg.data), gap
-        elif message.role == 'cmd_vel' and (rec.cmd is None or gap < rec.cmd_gap_ns):
-            t = message.msg.twist
-            rec.cmd, rec.cmd_gap_ns = (float(t.linear.x), float(t.angular.z)), gap
+    for role in ('course', 'turn_rate', 'cmd_vel'):
+        _pair_outputs(records, role, others[role], period_ns // 2)
     return records
 
 
-def _note(worst: Dict[str, Deviation], name: str, value: float, rec: _Recorded,
-          replayed: float, recorded: float) -> None:
-    """Keep the worst deviation of channel ``name``."""
-    d = worst.setdefault(name, Deviation())
-    d.count += 1
-    if not math.isfinite(value):
-        value = math.inf
-    if value > d.value or d.count == 1:
-        d.value, d.log_ns, d.odom_stamp_ns = value, rec.log_ns, rec.odom_stamp_ns
-        d.replayed, d.recorded = replayed, recorded
+Channels = Dict[str, Tuple[float, float, float]]
+"""channel -> (deviation, replayed, recorded) of one compared setpoint."""
+
+
+def _deviations(session: GuidanceSession, res: Any, rec: _Recorded, stamps: '_OdomStamps',
+                params: SessionParams) -> Optional[Channels]:
+    """Compare one replayed tick with a recorded one; None if it gave no comparable setpoint."""
+    odom = session.odom
+    if res.output is None or odom is None or res.odom_stamp_s is None:
+        return None
+    if stamps.exact(res.odom_stamp_s) != rec.odom_stamp_ns:
+        return None
+    out = res.output
+    g = params.guidance
+    gx, gy = rec.gradient_xy
+    rx, ry = out.gradient_xy
+    chans: Channels = {'gradient': (abs(math.atan2(rx * gy - ry * gx, rx * gx + ry * gy)),
+                                    math.atan2(ry, rx), math.atan2(gy, gx))}
+    if rec.course_rad is not None:
+        chans['course'] = (abs(wrap_angle(out.course_rad - rec.course_rad)), out.course_rad,
+                           rec.course_rad)
+    if rec.turn_rate_radps is not None:
+        chans['turn_rate'] = (abs(out.turn_rate_radps - rec.turn_rate_radps),
+                              out.turn_rate_radps, rec.turn_rate_radps)
+    if rec.cmd is not None:
+        wz = cmd_vel_turn_rate(out.course_rad, odom.yaw_rad, out.turn_rate_radps,
+                               params.heading_gain_per_s, g.max_turn_rate_radps)
+        chans['cmd_vel'] = (max(abs(wz - rec.cmd[1]), abs(g.cruise_speed_mps - rec.cmd[0])),
+                            wz, rec.cmd[1])
+    for name, (dev, a, b) in chans.items():
+        if not math.isfinite(dev):
+            chans[name] = (math.inf, a, b)
+    return chans
+
+
+def _score(chans: Optional[Channels]) -> float:
+    """Return the largest deviation of a compared setpoint (inf when there is none)."""
+    return math.inf if chans is None else max(v[0] for v in chans.values())
+
+
+def _note(result: CompareResult, rec: _Recorded, chans: Channels) -> None:
+    """Keep the worst deviation of every channel."""
+    for name, (value, replayed, recorded) in chans.items():
+        d = result.worst.setdefault(name, Deviation())
+        d.count += 1
+        if value > d.value or d.count == 1:
+            d.value, d.log_ns, d.odom_stamp_ns = value, rec.log_ns, rec.odom_stamp_ns
+            d.replayed, d.recorded = replayed, recorded
+
+
+def _odometry_index(stamps_sorted: List[int], stamp: int) -> int:
+    """Return the index of ``stamp`` in the sorted odometry stamps (within 1 us), or -1."""
+    i = bisect.bisect_left(stamps_sorted, stamp - 1000)
+    if i < len(stamps_sorted) and abs(stamps_sorted[i] - stamp) <= 1000:
+        return i
+    return -1
 
 
 def compare(reader: BagReader, params: SessionParams, *, tolerance: float = DEFAULT_TOLERANCE,
-            progress: bool = False) -> CompareResult:
+            window_s: Optional[float] = None, progress: bool = False) -> CompareResult:
     """
     Replay the bag once per recorded node tick and compare with the recorded outputs.
+
+    Each recorded ``guidance/gradient`` names (``header.stamp``) the odometry sample S it was
+    computed for: the replay ticks on exactly that sample. Which other inputs the node had at
+    its tick is reconstructed from their stamps, not from the recorder's log times (a recorder
+    under load delivers one topic seconds later than another, so log order is not the order in
+    which the node received them): inputs are fed in stamp order with ``now_s`` = stamp, and
+    the node had those stamped before S. Those stamped from S to S + ``window_s`` may have
+    reached it before its tick as well: when the setpoint is beyond tolerance, taking the
+    first k of them is tried too and the best is kept (reported as ``reordered``). Inputs
+    without a stamp use their log time.
 
     :param reader: the open bag; it must contain ``guidance/gradient``.
     :param params: session parameters (those the node ran with, for a passing comparison).
     :param tolerance: largest accepted deviation (rad, rad/s).
+    :param window_s: arrival window after S [s] (default: one guidance period).
     :param progress: show a progress bar on long bags.
     :raises BagError: no recorded ``guidance/gradient`` topic, or the bag is unreadable.
     """
+    import copy
     if 'gradient' not in reader.topics:
         raise BagError('--compare: the bag has no recorded guidance/gradient topic')
     period_ns = max(1, int(round(1e9 / params.rate_hz)))
+    window_ns = int(round(window_s * 1e9)) if window_s is not None else period_ns
     records = _recorded_ticks(reader, period_ns)
-    result = CompareResult(tolerance=tolerance, recorded=len(records))
-    events = [r for r in records if r.odom_index >= 0]
-    result.unmatched = len(records) - len(events)
-    session = GuidanceSession(params)
-    g = params.guidance
-    stamps = _OdomStamps()
-    odom_fed = 0
-    ev = 0
-
-    def fire(rec: _Recorded, now_ns: int) -> None:
-        res = session.tick(now_ns * 1e-9)
-        odom = session.odom
-        if res.output is None or odom is None or res.odom_stamp_s is None:
-            result.missing[res.state] += 1
-            return
-        if stamps.exact(res.odom_stamp_s) != rec.odom_stamp_ns:
-            result.missing['odometry sample rejected'] += 1
-            return
-        out = res.output
-        result.matched += 1
-        gx, gy = rec.gradient_xy
-        angle = abs(math.atan2(out.gradient_xy[0] * gy - out.gradient_xy[1] * gx,
-                               out.gradient_xy[0] * gx + out.gradient_xy[1] * gy))
-        _note(result.worst, 'gradient', angle, rec,
-              math.atan2(out.gradient_xy[1], out.gradient_xy[0]), math.atan2(gy, gx))
-        if rec.course_rad is not None:
-            _note(result.worst, 'course', abs(wrap_angle(out.course_rad - rec.course_rad)), rec,
-                  out.course_rad, rec.course_rad)
-        if rec.turn_rate_radps is not None:
-            _note(result.worst, 'turn_rate', abs(out.turn_rate_radps - rec.turn_rate_radps),
-                  rec, out.turn_rate_radps, rec.turn_rate_radps)
-        if rec.cmd is not None:
-            wz = cmd_vel_turn_rate(out.course_rad, odom.yaw_rad, out.turn_rate_radps,
-                                   params.heading_gain_per_s, g.max_turn_rate_radps)
-            dev = max(abs(wz - rec.cmd[1]), abs(g.cruise_speed_mps - rec.cmd[0]))
-            _note(result.worst, 'cmd_vel', dev, rec, wz, rec.cmd[1])
-
+    result = CompareResult(tolerance=tolerance, recorded=len(records), window_s=window_ns * 1e-9)
+    odoms: List[Tuple[int, int, BagMessage]] = []
+    others: List[Tuple[int, int, BagMessage]] = []
     roles = [r for r in INPUT_ROLES if r in reader.topics]
-    first = True
-    with _progress(reader.message_count(roles), progress, 'compare') as bar:
-        for message in reader.messages(roles):
-            t_ns = message.log_time_ns
-            if first:
-                result.start_ns, first = t_ns, False
-            is_odom = message.role == 'odom'
-            while ev < len(events) and odom_fed > events[ev].odom_index and (
-                    t_ns > events[ev].log_ns or (is_odom and odom_fed > events[ev].odom_index)):
-                fire(events[ev], min(events[ev].log_ns, t_ns))
-                ev += 1
-            accepted = _feed(session, message)
-            if is_odom:
-                odom_fed += 1
-                stamps.note(message, accepted)
+    for seq, message in enumerate(reader.messages(roles)):
+        (odoms if message.role == 'odom' else others).append((_stamp_of(message), seq, message))
+    odoms.sort(key=lambda item: item[:2])
+    others.sort(key=lambda item: item[:2])
+    odom_stamps = [item[0] for item in odoms]
+    other_stamps = [item[0] for item in others]
+    for rec in records:
+        rec.odom_index = _odometry_index(odom_stamps, rec.odom_stamp_ns)
+    events = [r for r in records if r.odom_index >= 0]
+    events.sort(key=lambda r: (odom_stamps[r.odom_index], r.log_ns))
+    result.unmatched = len(records) - len(events)
+    starts = [m.log_time_ns for _, _, m in odoms[:1] + others[:1]]
+    result.start_ns = min(starts) if starts else 0
+    session = GuidanceSession(params)
+    stamps = _OdomStamps()
+    fed = {'odom': 0, 'other': 0, 'goals': 0, 'now': 0}
+
+    def feed_main(n_odom: int, n_other: int) -> None:
+        """Feed the main session up to n odometry and n other messages, in stamp order."""
+        while fed['odom'] < n_odom or fed['other'] < n_other:
+            take_odom = fed['other'] >= n_other or (
+                fed['odom'] < n_odom and odoms[fed['odom']][:2] < others[fed['other']][:2])
+            if take_odom:
+                stamp, _, message = odoms[fed['odom']]
+                stamps.note(message, _feed(session, message, stamp * 1e-9))
+                fed['odom'] += 1
+            else:
+                stamp, _, message = others[fed['other']]
+                _feed(session, message, stamp * 1e-9)
+                fed['goals'] += message.role == 'goal'
+                fed['other'] += 1
+            fed['now'] = max(fed['now'], stamp)
+
+    with _progress(len(events), progress, 'compare') as bar:
+        for rec in events:
             bar.update(1)
-    while ev < len(events):
-        if odom_fed > events[ev].odom_index:
-            fire(events[ev], events[ev].log_ns)
-        else:
-            result.unmatched += 1
-        ev += 1
+            s_ns = odom_stamps[rec.odom_index]
+            before = bisect.bisect_left(other_stamps, s_ns)
+            last = bisect.bisect_right(other_stamps, s_ns + window_ns)
+            feed_main(max(fed['odom'], rec.odom_index + 1), max(fed['other'], before))
+            now_s = max(s_ns, fed['now']) * 1e-9
+            res = session.tick(now_s)
+            best = _deviations(session, res, rec, stamps, params)
+            best_state, best_goals, reordered = res.state, fed['goals'], False
+            k = fed['other']
+            while _score(best) > tolerance and k < last:
+                k += 1  # the node had also received the next input stamped after S
+                candidate = copy.deepcopy(session)
+                goals = fed['goals']
+                c_now = now_s
+                for stamp, _, message in others[fed['other']:k]:
+                    c_now = max(c_now, stamp * 1e-9)
+                    _feed(candidate, message, c_now)
+                    goals += message.role == 'goal'
+                c_res = candidate.tick(c_now)
+                chans = _deviations(candidate, c_res, rec, stamps, params)
+                if _score(chans) < _score(best):
+                    best, best_state, best_goals, reordered = chans, c_res.state, goals, True
+            if best is None:
+                if best_state == 'no_goal' and best_goals == 0:
+                    result.before_inputs += 1
+                else:
+                    result.missing[best_state if best_state != 'ok'
+                                   else 'odometry sample rejected'] += 1
+                continue
+            result.matched += 1
+            result.reordered += reordered
+            _note(result, rec, best)
     return result
 
 
@@ -762,6 +875,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--tolerance', type=float, default=DEFAULT_TOLERANCE,
                    help='largest accepted --compare deviation: rad for course and gradient '
                         'direction, rad/s for turn_rate and cmd_vel (default %(default)g)')
+    p.add_argument('--window', type=float, metavar='S',
+                   help='--compare: inputs stamped up to this many seconds after the '
+                        'odometry sample of a recorded output may have reached the node before '
+                        'its tick (default: one guidance period)')
     for role, flag in (('odom', 'odom'), ('obstacles', 'obstacles'), ('current', 'current'),
                        ('goal', 'goal')):
         p.add_argument(f'--{flag}-topic', metavar='TOPIC', dest=f'{role}_topic',
@@ -798,6 +915,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``replay`` on parsed arguments; return the exit status."""
     if not math.isfinite(args.tolerance) or args.tolerance < 0.0:
         raise ReplayError(f'--tolerance must be a finite number >= 0 (got {args.tolerance})')
+    if args.window is not None and not (math.isfinite(args.window) and args.window >= 0.0):
+        raise ReplayError(f'--window must be a finite number >= 0 (got {args.window})')
     if args.with_inputs and not args.out:
         raise ReplayError('--with-inputs needs --out DIR')
     values = parameters_from_yaml(args.params) if args.params else {}
@@ -820,7 +939,8 @@ def run(args: argparse.Namespace) -> int:
             result = replay(reader, params, writer=writer, with_inputs=args.with_inputs,
                             progress=progress)
             wall_s = time.perf_counter() - wall0
-            cmp_result = (compare(reader, params, tolerance=args.tolerance, progress=progress)
+            cmp_result = (compare(reader, params, tolerance=args.tolerance,
+                                  window_s=args.window, progress=progress)
                           if args.compare else None)
         info = summary(result, params, str(args.bag), wall_s)
         if cmp_result is not None:
