@@ -81,6 +81,7 @@ def _check_odom_and_sonar(bag, scenario):
         assert abs(c * b[4] - s * b[5] - vx) < 0.05 and abs(s * b[4] + c * b[5] - vy) < 0.05
         checked += 1
     assert checked > 100 and odom[0][6:] == ('map', 'base_link')
+    assert odom[0][0] < 0.5, 'the recording missed the start of the run'
     assert markers, 'the sonar saw nothing'
     sonar = Sonar(scenario.sonar)
     by_time = {round(o[0], 3): o for o in odom}

@@ -19,10 +19,11 @@ the latest ``guidance/course`` with ``guidance/turn_rate`` as feed-forward, and 
 Collisions are detected against the true obstacle shapes (hull = circle of diameter L). The run
 ends at the goal (scenario ``goal_tolerance``) or at ``max_time``; the node then writes the
 summary JSON (parameter ``summary``, INTERFACE.md result fields) and exits 0. Before starting,
-it waits up to ``wait_for_guidance`` wall seconds for a subscriber of ``odom`` and a publisher of
-``guidance/turn_rate`` (time stands still at 0 meanwhile). Once setpoints flow, simulated time
-also waits (up to 2 s wall) whenever the newest setpoint is older than ``max_setpoint_lag``, so
-a CPU-starved guidance at a high real-time factor still steers at its own rate.
+it waits up to ``wait_for_guidance`` wall seconds for ``wait_for_subscribers`` subscribers of
+``odom`` and a publisher of ``guidance/turn_rate`` (time stands still at 0 meanwhile). Once
+setpoints flow, simulated time also waits (up to 2 s wall) whenever the newest setpoint is older
+than ``max_setpoint_lag``, so a CPU-starved guidance at a high real-time factor still steers at
+its own rate.
 
 Compute-time fields of the summary (``mean_step_us``, ``p99_step_us``) come from the guidance's
 ``/diagnostics`` ('compute time per step [us]', sampled at the diagnostics rate); ``steps`` is
@@ -83,6 +84,8 @@ PARAMETERS: Dict[str, Any] = {
                          'the newest is older than this (a CPU-starved guidance at a high '
                          'real-time factor still steers at its rate; 0: never wait)', 's',
                          (0.0, 100.0)),
+    'wait_for_subscribers': (1, 'subscribers of odom to wait for before starting (the guidance, '
+                             'plus e.g. a recorder)', '', (0, 1000)),
     'wait_for_guidance': (10.0, 'wall time to wait for the guidance before starting (0: none)',
                           's', (0.0, 600.0)),
 }
@@ -410,7 +413,7 @@ class SimVehicleNode(Node):
 
     def guidance_ready(self) -> bool:
         """Tell whether the guidance subscribes odom and publishes guidance/turn_rate."""
-        return (self.count_subscribers('odom') > 0
+        return (self.count_subscribers('odom') >= int(self.p['wait_for_subscribers'])
                 and self.count_publishers('guidance/turn_rate') > 0)
 
 
