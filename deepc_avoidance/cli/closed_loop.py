@@ -84,7 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='guidance method (default: geometric)')
     p.add_argument('--record', metavar='DIR',
                    help='rosbag2 directory to create (MCAP storage); must not exist')
-    p.add_argument('--summary', metavar='FILE.json', help='summary JSON to write')
+    p.add_argument('--summary', metavar='FILE.json',
+                   help='summary JSON to write; the pictures <stem>_paths.png and '
+                        '<stem>_turn_rate.png go next to it')
     p.add_argument('--real-time-factor', type=_positive_float, default=DEFAULT_RTF,
                    metavar='X', help=f'simulated seconds per wall second '
                                      f'(default: {DEFAULT_RTF:g})')
