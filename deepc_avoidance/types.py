@@ -1,3 +1,4 @@
+# noqa: A005  (deepc_avoidance.types is always imported by its full name)
 """Plain value types shared by the guidance core, the session, the simulator and the shells.
 
 Conventions (REP-103): SI units, right-handed ENU world frame, yaw counter-clockwise from +x
