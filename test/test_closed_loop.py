@@ -103,6 +103,7 @@ def _mcap_count(bag):
         return sum(1 for _ in reader.iter_decoded_messages(topics=['/odom']))
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize('name, domain_id', [
     ('single_circle', 41), ('crossing_mover', 42), ('two_overlapping', 43),
     ('strong_cross_current', 44)])
@@ -141,6 +142,7 @@ def test_closed_loop_over_dds_reaches_goal_without_collision(tmp_path, name, dom
         assert png.read_bytes()[:4] == b'\x89PNG'
 
 
+@pytest.mark.integration
 def test_closed_loop_argument_errors_are_one_line(tmp_path):
     proc = _closed_loop(['--scenario', str(tmp_path / 'missing.yaml')], 45, timeout_s=30.0)
     assert proc.returncode == 2
@@ -157,6 +159,7 @@ def test_closed_loop_argument_errors_are_one_line(tmp_path):
     assert proc.returncode == 0 and '--scenario' in proc.stdout
 
 
+@pytest.mark.integration
 def test_sim_vehicle_refuses_a_bad_scenario_with_one_line(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('vehicle: {x: 0.0, speed: 2.0}\ngoal: {x: 1.0, y: 0.0}\n')

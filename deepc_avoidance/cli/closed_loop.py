@@ -97,8 +97,15 @@ def _float_arg(value: float) -> str:
     return repr(float(value))
 
 
+PACKAGE_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+"""Directory holding the ``deepc_avoidance`` package that runs this command: the child processes
+run from it (``python -m`` puts the working directory first on ``sys.path``), so they execute the
+same code as closed_loop itself (installed or source tree)."""
+
+
 def _ros_env() -> Dict[str, str]:
     env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (PACKAGE_ROOT, env.get('PYTHONPATH')) if p)
     if not env.get('ROS_DOMAIN_ID'):
         env['ROS_DOMAIN_ID'] = str(50 + os.getpid() % 50)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -246,11 +253,12 @@ def run(args: argparse.Namespace) -> int:
         with RecordingSession(writer) as recorder, \
                 open(logs['guidance'], 'wb') as glog, open(logs['sim'], 'wb') as slog:
             guidance = subprocess.Popen(guidance_command(scenario, args.method), env=env,
-                                        stdout=glog, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL)
+                                        cwd=PACKAGE_ROOT, stdout=glog,
+                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
             sim = subprocess.Popen(sim_command(os.path.abspath(args.scenario), sim_summary,
-                                               args.method, rtf), env=env, stdout=slog,
-                                   stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                                               args.method, rtf), env=env, cwd=PACKAGE_ROOT,
+                                   stdout=slog, stderr=subprocess.STDOUT,
+                                   stdin=subprocess.DEVNULL)
             progress = _Progress(scenario)
             start = time.monotonic()
             try:
