@@ -134,6 +134,7 @@ def sim_command(scenario_path: str, summary_path: str, method: str, rtf: float) 
         'use_sim_time': 'true', 'scenario': scenario_path, 'summary': summary_path,
         'method': method, 'real_time_factor': _float_arg(rtf),
         'wait_for_subscribers': '2',        # guidance_node and the recorder
+        'wait_for_guidance': '60.0',        # a loaded machine may start slowly
     }
     cmd = [sys.executable, '-m', 'deepc_avoidance.ros.sim_vehicle_node', '--ros-args']
     for name, value in params.items():
