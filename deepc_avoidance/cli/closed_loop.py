@@ -249,7 +249,7 @@ def run(args: argparse.Namespace) -> int:
     guidance = sim = None
     ok = False
     rtf = args.real_time_factor
-    timeout_s = 60.0 + 3.0 * scenario.max_time / rtf
+    timeout_s = 120.0 + 3.0 * scenario.max_time / rtf
     try:
         with RecordingSession(writer) as recorder, \
                 open(logs['guidance'], 'wb') as glog, open(logs['sim'], 'wb') as slog:
