@@ -86,6 +86,7 @@ class Harness:
                                      stderr=subprocess.STDOUT, text=True)
         self.sim_time = sim_time
         self.sim_t = 1000.0
+        self.clock_paused = sim_time       # a sim-time node starts before its /clock runs
         self.sent_stamps = set()
         self.pose = None
         self.context = Context()
@@ -117,10 +118,10 @@ class Harness:
         publishers = (self.pub_odom, self.pub_obstacles, self.pub_current, self.pub_goal)
         subscriptions = list(self.node.subscriptions)
         # Messages published before discovery matched are lost (volatile): wait for all.
-        self.spin(15.0, until=lambda: self.got['diagnostics'] and all(
+        self.spin(15.0, until=lambda: (self.got['diagnostics'] or sim_time) and all(
             p.get_subscription_count() > 0 for p in publishers) and all(
             s.get_publisher_count() > 0 for s in subscriptions))
-        if not self.got['diagnostics']:
+        if not (self.got['diagnostics'] or sim_time):
             self.close()
             pytest.fail('guidance_node did not come up: ' + self.output())
 
@@ -136,7 +137,7 @@ class Harness:
             now = time.monotonic()
             if now >= next_pub:
                 next_pub = now + 0.05
-                if self.sim_time:
+                if self.sim_time and not self.clock_paused:
                     self.sim_t += 0.05
                     self.pub_clock.publish(Clock(clock=stamp_of(self.sim_t)))
                 if odom is not None:
@@ -517,7 +518,12 @@ class TestGuidanceNodeSimTime:
     def test_time_jump_backwards_clears_memory_and_guidance_carries_on(self):
         h = self.h
         pose = (0.0, 3.0, 0.0, 2.0)
+        # Before /clock runs: the goal is kept for later, odometry is dropped (no_clock).
         h.pub_goal.publish(goal_msg(h.now_s(), 300.0, 0.0))
+        h.spin(0.3, odom=pose)
+        assert h.got['course'] == [] and h.got['diagnostics'] == []
+        h.clock_paused = False
+        h.spin(0.3, odom=pose)
         h.pub_obstacles.publish(marker_array(marker(h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0)))
         course, _, gradient, _ = h.settle(pose)
         assert course is not None, h.output()
@@ -526,6 +532,7 @@ class TestGuidanceNodeSimTime:
         _, _, values = h.diagnostics()
         assert values['obstacles tracked'] == '1' and values['time jumps'] == '0'
         assert values['method'] == 'geometric'                 # from the parameters file
+        assert int(values['rejected: no_clock']) >= 1
         h.sim_t = 5.0                                          # simulator restart
         course, _, gradient, _ = h.settle(pose, duration_s=1.0)
         assert course is not None

@@ -180,6 +180,7 @@ class GuidanceNode(Node):
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
 
         self._last_state = ''
+        self._pending: Dict[str, Any] = {}
         self._last_markers_s: Optional[float] = None
         self._zones_drawn_s: Optional[float] = None
         self._drawn_zones: tuple = ()
@@ -242,19 +243,52 @@ class GuidanceNode(Node):
             self.get_logger().warn(f'rejected input ({what}); totals: {reasons}',
                                    throttle_duration_sec=5.0)
 
+    def _clock_started(self, what: str, msg: Any = None) -> bool:
+        """
+        Return False before the node clock runs (use_sim_time and no /clock yet).
+
+        Odometry and obstacles of that moment are dropped (counted as ``no_clock``); the latest
+        goal and current are kept and applied once the clock runs, so a goal published once at
+        start-up is not lost.
+        """
+        if self._now_s() > 0.0:
+            self._apply_pending()
+            return True
+        if what in ('goal_pose', 'current'):
+            self._pending[what] = msg
+        else:
+            self.session.reject('no_clock')
+            self.get_logger().warn('input before the clock started (use_sim_time without '
+                                   '/clock?)', throttle_duration_sec=5.0)
+        return False
+
+    def _apply_pending(self) -> None:
+        if not self._pending:
+            return
+        pending, self._pending = self._pending, {}
+        if 'current' in pending:
+            self._on_current(pending['current'])
+        if 'goal_pose' in pending:
+            self._on_goal(pending['goal_pose'])
+
     def _on_odom(self, msg: Odometry) -> None:
-        self.session.on_odom(msg, self._now_s())
-        self._after_input('odom')
+        if self._clock_started('odom'):
+            self.session.on_odom(msg, self._now_s())
+            self._after_input('odom')
 
     def _on_obstacles(self, msg: MarkerArray) -> None:
-        self.session.on_obstacles(msg, self._now_s())
-        self._after_input('obstacles')
+        if self._clock_started('obstacles'):
+            self.session.on_obstacles(msg, self._now_s())
+            self._after_input('obstacles')
 
     def _on_current(self, msg: TwistStamped) -> None:
-        self.session.on_current(msg, self._now_s())
-        self._after_input('current')
+        if self._clock_started('current', msg):
+            self.session.on_current(msg, self._now_s())
+            self._after_input('current')
 
     def _on_goal(self, msg: PoseStamped) -> None:
+        if not self._clock_started('goal_pose', msg):
+            return
         accepted = self.session.on_goal(msg, self._now_s())
         self._after_input('goal_pose')
         if accepted and self.session.goal is not None:
@@ -266,6 +300,7 @@ class GuidanceNode(Node):
 
     def _on_timer(self) -> None:
         now_s = self._now_s()
+        self._apply_pending()
         result = self.session.tick(now_s)
         if result.state != self._last_state:
             self._log_state(result.state)
