@@ -241,6 +241,7 @@ def test_parameters_file_lists_every_parameter_with_its_default():
         assert values[name] == default and type(values[name]) is type(default), name
 
 
+@pytest.mark.integration
 def test_help_lists_the_parameters_and_exits_zero():
     exe = find_executable()
     done = subprocess.run([str(exe), '--help'], env=node_env(exe, 29), capture_output=True,
@@ -249,6 +250,7 @@ def test_help_lists_the_parameters_and_exits_zero():
     assert 'odom_timeout' in done.stdout and 'usage: guidance_node' in done.stdout
 
 
+@pytest.mark.integration
 def test_invalid_start_parameters_exit_non_zero_with_one_line():
     exe = find_executable()
     done = subprocess.run([str(exe), '--ros-args', '-p', 'base_frame:=map'],
@@ -258,6 +260,7 @@ def test_invalid_start_parameters_exit_non_zero_with_one_line():
     assert len(lines) == 1 and 'must differ' in lines[0], done.stderr
 
 
+@pytest.mark.integration
 class TestGuidanceNode:
     """One wall-clock guidance_node process (method geometric_2005) serving every check."""
 
@@ -501,6 +504,7 @@ class TestGuidanceNode:
         assert result.successful
 
 
+@pytest.mark.integration
 class TestGuidanceNodeSimTime:
     """A guidance_node on /clock (use_sim_time): setpoints on sim time, time jumping back."""
 
