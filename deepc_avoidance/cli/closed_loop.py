@@ -43,6 +43,10 @@ DEFAULT_RTF = 10.0
 """Default real-time factor of closed_loop (simulated seconds per wall second)."""
 
 
+GUIDANCE_START_TIMEOUT_S = 60.0
+"""Wall time the guidance_node process may take to come up [s]."""
+
+
 class ClosedLoopError(Exception):
     """The closed loop failed (one-line message)."""
 
@@ -256,6 +260,19 @@ def run(args: argparse.Namespace) -> int:
             guidance = subprocess.Popen(guidance_command(scenario, args.method), env=env,
                                         cwd=PACKAGE_ROOT, stdout=glog,
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            # the recorder must hear the guidance from its first setpoint: start the
+            # simulator (which owns time) only once the guidance's publishers are matched
+            up_by = time.monotonic() + GUIDANCE_START_TIMEOUT_S
+            while not recorder.node.sees_guidance():
+                recorder.spin_once(0.05)
+                if guidance.poll() is not None:
+                    raise ClosedLoopError(
+                        f'guidance_node exited with status {guidance.returncode}: '
+                        f'{_last_line(logs["guidance"])}')
+                if time.monotonic() > up_by:
+                    raise ClosedLoopError(f'guidance_node did not come up within '
+                                          f'{GUIDANCE_START_TIMEOUT_S:.0f} s')
+            recorder.spin_for(0.3)
             sim = subprocess.Popen(sim_command(os.path.abspath(args.scenario), sim_summary,
                                                args.method, rtf), env=env, cwd=PACKAGE_ROOT,
                                    stdout=slog, stderr=subprocess.STDOUT,

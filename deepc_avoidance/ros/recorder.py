@@ -109,6 +109,12 @@ class ContractRecorder(Node):
                     self.turn_rate_radps.append(value)
         return on_message
 
+    def sees_guidance(self) -> bool:
+        """Tell whether every guidance output topic has a publisher in this node's graph."""
+        return all(self.count_publishers(t) > 0 for t in (
+            'guidance/course', 'guidance/turn_rate', 'guidance/gradient', 'guidance/cmd_vel',
+            'guidance/markers', '/diagnostics'))
+
     @property
     def total(self) -> int:
         """Return the number of messages received on all topics."""

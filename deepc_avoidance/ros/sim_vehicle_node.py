@@ -12,8 +12,8 @@ the latest ``guidance/course`` with ``guidance/turn_rate`` as feed-forward, and 
   ``sonar``, id = scenario id, CYLINDER, lifetime 0) in ``world_frame`` or ``base_frame``
   (parameter ``obstacles_frame``: ``world`` or ``body``);
 - ``current`` (geometry_msgs/TwistStamped, ``current_rate_hz``): the true sea current;
-- ``goal_pose`` (geometry_msgs/PoseStamped, reliable; every second of sim time until setpoints
-  arrive, then every 10 s for late joiners);
+- ``goal_pose`` (geometry_msgs/PoseStamped, reliable; 4 Hz of sim time until setpoints arrive,
+  then every 10 s for late joiners);
 - ``sim/truth`` (visualization_msgs/MarkerArray, 1 Hz): the true obstacles (ns ``truth``).
 
 Collisions are detected against the true obstacle shapes (hull = circle of diameter L). The run
@@ -359,10 +359,12 @@ class SimVehicleNode(Node):
             self._publish_odom()
         if self.k % self.current_every == 0:
             self._publish_current()
+        # the goal 4 times a second until setpoints arrive, then every 10 s (late joiners)
+        quarter = max(1, self.second_every // 4)
+        if ((self.course_rad is None and self.k % quarter == 0)
+                or self.k % (10 * self.second_every) == 0):
+            self.publish_goal()
         if self.k % self.second_every == 0:
-            # the goal every second until setpoints arrive, then every 10 s (late joiners)
-            if self.course_rad is None or self.k % (10 * self.second_every) == 0:
-                self.publish_goal()
             self._publish_truth()
         if self.sonar.due(self.t_s):
             self._publish_sonar()
