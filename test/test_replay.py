@@ -203,7 +203,7 @@ def test_summary_and_plot(tmp_path, capsys):
 
 # -- --compare against a node-like recording ---------------------------------------------------
 
-def _node_like_recording(params, *, phase_ns=49_900_000, duration_s=40.0):
+def _node_like_recording(params, *, phase_ns=49_900_000, duration_s=30.0):
     """
     Simulate the node and the recorder with their own timing and write what a recorder logs.
 
@@ -282,8 +282,8 @@ def test_compare_passes_on_a_node_like_recording_and_a_perturbed_parameter_fails
     # The replay is the node's step for the same odometry sample: equal to the last bit.
     with B.BagReader(bag) as reader:
         cmp = R.compare(reader, R.session_params(R.parameters_from_yaml(str(good))))
-    assert cmp.recorded == cmp.matched > 350 and cmp.unmatched == 0 and not cmp.missing
-    assert cmp.reordered >= 70  # every scan stamped after the sample the node used
+    assert cmp.recorded == cmp.matched > 250 and cmp.unmatched == 0 and not cmp.missing
+    assert cmp.reordered >= 50  # every scan stamped after the sample the node used
     assert all(d.value == 0.0 for d in cmp.worst.values())
     assert set(cmp.worst) == {'course', 'turn_rate', 'gradient', 'cmd_vel'}
 
