@@ -228,12 +228,14 @@ def test_min_enclosing_ellipse_against_brute_force_search(n, seed):
     assert best >= ell.area * (1 - 1e-3)
 
 
-def test_merging_five_zones_again_is_warm_and_fast_enough_to_report():
-    # Not a timed assertion: the warm start must reproduce the same ellipse.
+def test_merging_the_same_group_again_reuses_the_common_zone():
+    # Not a timed assertion: an unchanged group is taken from the cache, identical.
     params = GuidanceParams(method='geometric_2005')
     obs = [Obstacle.circle(str(i), 25.0 * i, 3.0 * (-1) ** i, 6.0) for i in range(5)]
     builder = ZoneBuilder()
     first = builder.build(obs, (0.0, 0.0), params)
     again = builder.build(obs, (0.0, 0.0), params)
     assert len(first) == 1
-    assert first[0].a_m == pytest.approx(again[0].a_m, rel=1e-6)
+    assert again[0] is first[0]
+    moved = builder.build(obs[:4] + [Obstacle.circle('4', 100.0, 4.0, 6.0)], (0.0, 0.0), params)
+    assert moved[0] is not first[0] and moved[0].members == first[0].members

@@ -195,14 +195,14 @@ def overlap_groups(zones: Sequence[SafetyZone]) -> List[List[int]]:
 
 
 class ZoneBuilder:
-    """Build the zone set from obstacles; caches merged ellipses per member set (warm start).
+    """Build the zone set from obstacles; caches each merged ellipse by its exact members.
 
-    The cache keys a merged group by its member keys; when the same group is merged again
-    (positions jitter with sonar noise), the Khachiyan weights of the last solve warm-start it.
+    When the obstacle set changes but a group's members do not (another obstacle moved), the
+    common zone is reused instead of solved again.
     """
 
     def __init__(self) -> None:
-        self._warm: Dict[Tuple[str, ...], np.ndarray] = {}
+        self._cache: Dict[Tuple[SafetyZone, ...], SafetyZone] = {}
 
     def build(self, obstacles: Sequence[Obstacle], current_xy: Tuple[float, float],
               params: GuidanceParams) -> Tuple[SafetyZone, ...]:
@@ -217,7 +217,7 @@ class ZoneBuilder:
             if flyable:
                 z = shape_flyable(z, rho_min)
             zones.append(z)
-        used = set()
+        cache: Dict[Tuple[SafetyZone, ...], SafetyZone] = {}
         for _ in range(len(zones) + 1):
             groups = overlap_groups(zones)
             if all(len(g) == 1 for g in groups):
@@ -227,25 +227,27 @@ class ZoneBuilder:
                 if len(g) == 1:
                     merged.append(zones[g[0]])
                     continue
-                z = self._merge([zones[i] for i in g], params.polygon_vertices)
-                if flyable:
-                    z = shape_flyable(z, rho_min)
+                members = tuple(zones[i] for i in g)
+                z = self._cache.get(members) or cache.get(members)
+                if z is None:
+                    z = self._merge(members, params.polygon_vertices)
+                    if flyable:
+                        z = shape_flyable(z, rho_min)
+                cache[members] = z
                 merged.append(z)
-                used.add(z.members)
             zones = merged
-        self._warm = {k: v for k, v in self._warm.items() if k in used}
+        self._cache = cache
         return tuple(zones)
 
-    def _merge(self, members: Sequence[SafetyZone], n_vertices: int) -> SafetyZone:
+    @staticmethod
+    def _merge(members: Sequence[SafetyZone], n_vertices: int) -> SafetyZone:
         """§2.6: the smallest ellipse around the circumscribing polygons of the members."""
         leaves: List[SafetyZone] = []
         for m in members:
             leaves.extend(m.member_zones if m.merged else (m,))
         keys = tuple(sorted(z.key for z in leaves))
         vertices = np.vstack([zone_polygon(m, n_vertices) for m in members])
-        ell, weights, _ = min_enclosing_ellipse(vertices, u0=self._warm.get(keys))
-        if weights is not None:
-            self._warm[keys] = weights
+        ell, _, _ = min_enclosing_ellipse(vertices)
         a, b, theta = _canonical(ell.a, ell.b, ell.theta)
         return SafetyZone('merged:' + '+'.join(keys), ell.cx, ell.cy, a, b, theta,
                           members=keys, member_zones=tuple(leaves))
