@@ -150,7 +150,7 @@ def min_enclosing_ellipse(points: np.ndarray, tol: float = 1e-2, max_iter: int =
 
 
 def _kumar_yildirim_start(hull: np.ndarray) -> np.ndarray:
-    """Initial weights on the extreme points along the axes (Kumar & Yildirim, 2005)."""
+    """Return start weights on the extreme points along the axes (Kumar and Yildirim, 2005)."""
     chosen = {int(f(hull[:, k])) for k in (0, 1) for f in (np.argmax, np.argmin)}
     u = np.zeros(len(hull))
     u[list(chosen)] = 1.0
