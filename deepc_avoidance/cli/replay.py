@@ -894,21 +894,32 @@ def _fail(message: str) -> int:
     return EXIT_ERROR
 
 
-def _temp_beside(path: str, suffix: str) -> str:
+def _temp_beside(path: str, suffix: str, flag: str) -> str:
     """Create an empty temporary file in the directory of ``path``; return its name."""
     parent = os.path.dirname(os.path.abspath(path))
-    os.makedirs(parent, exist_ok=True)
-    fd, name = tempfile.mkstemp(prefix=f'.{os.path.basename(path)}.', suffix=suffix, dir=parent)
+    try:
+        os.makedirs(parent, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=f'.{os.path.basename(path)}.', suffix=suffix,
+                                    dir=parent)
+    except OSError as err:
+        raise ReplayError(f'{flag} {path}: cannot write: {err.strerror or err}') from None
     os.close(fd)
     return name
 
 
 def _check_output(path: Optional[str], flag: str) -> None:
-    """Refuse an output path that is a directory or whose parent cannot be created."""
+    """Refuse, before any work, an output file that cannot be written where it is asked for."""
     if path is None:
         return
     if os.path.isdir(path):
         raise ReplayError(f'{flag} {path} is a directory')
+    parent = os.path.dirname(os.path.abspath(path))
+    while not os.path.isdir(parent):  # created at the end: check the nearest existing ancestor
+        if os.path.lexists(parent) or os.path.dirname(parent) == parent:
+            raise ReplayError(f'{flag} {path}: cannot write: {parent} is not a directory')
+        parent = os.path.dirname(parent)
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ReplayError(f'{flag} {path}: cannot write in {parent}')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -947,13 +958,13 @@ def run(args: argparse.Namespace) -> int:
             info['compare'] = cmp_result.as_dict()
         summary_tmp = plot_tmp = None
         if args.summary:
-            summary_tmp = _temp_beside(args.summary, '.json')
+            summary_tmp = _temp_beside(args.summary, '.json', '--summary')
             temps.append(summary_tmp)
             with open(summary_tmp, 'w', encoding='utf-8') as stream:
                 json.dump(info, stream, indent=2, allow_nan=False)
                 stream.write('\n')
         if args.plot:
-            plot_tmp = _temp_beside(args.plot, '.png')
+            plot_tmp = _temp_beside(args.plot, '.png', '--plot')
             temps.append(plot_tmp)
             plot(result, params, plot_tmp,
                  f'replay of {Path(args.bag).name} ({params.guidance.method})')
