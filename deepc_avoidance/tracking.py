@@ -14,10 +14,13 @@ world-frame ``Obstacle`` values the guidance core works on:
   from a short odometry history.
 * The velocity over ground of each identity (v_obst of eq. 6) is the least-squares slope of its
   world positions over a short window (``velocity_window_s``): zero on the first sighting and
-  until the samples span ``min_velocity_span_s``; a least-squares fit averages out position
-  jitter instead of differencing two noisy detections. A fit faster than ``max_obstacle_speed_mps``
-  (a jump: an identity reused for another object, or an outlier) is rejected: the history restarts
-  at the new position with zero velocity, and the event is counted.
+  until three detections span ``min_velocity_span_s``; a least-squares fit averages out position
+  jitter instead of differencing two noisy detections, and the fit is shrunk toward zero by its
+  significance (see ``_velocity``) so that jitter does not turn a rock into a moving obstacle.
+  A jump (a detection farther from the previous one than ``max_obstacle_speed_mps`` allows, plus
+  ``JUMP_SLACK_M``, or a raw fit faster than that cap: an identity reused for another object, an
+  outlier) is rejected as a velocity: the history restarts at the new position with zero
+  velocity, and the event is counted.
 * The position is the latest detection (not extrapolated), so that a static scene yields the same
   tuple on every step and the core's zone cache is not rebuilt.
 """
@@ -32,6 +35,15 @@ from typing import Deque, Dict, List, Optional, Sequence, Tuple
 
 from .adapters import body_to_world, BodyPose, MarkerUpdate, OdomSample
 from .types import Obstacle, wrap_angle
+
+MIN_VELOCITY_SAMPLES = 3
+"""Detections needed before a velocity is estimated (two noisy detections say nothing)."""
+
+VELOCITY_SIGNIFICANCE = 2.0
+"""k: a fitted velocity is shrunk by |v|^2 / (|v|^2 + (k se)^2), se its standard error."""
+
+JUMP_SLACK_M = 5.0
+"""Position jitter allowed on top of max_obstacle_speed * dt between two detections [m]."""
 
 STAMP_EPS_S = 1e-6
 """Two detections closer in time than this are the same sample [s]."""
@@ -52,7 +64,7 @@ class ObstacleTracker:
     """Obstacle memory: RViz marker semantics, expiry, body-frame placement, velocities."""
 
     def __init__(self, *, obstacle_memory_s: float = 60.0, velocity_window_s: float = 5.0,
-                 min_velocity_span_s: float = 0.25, max_obstacle_speed_mps: float = 15.0,
+                 min_velocity_span_s: float = 0.9, max_obstacle_speed_mps: float = 15.0,
                  odom_history_s: float = 10.0, max_odom_gap_s: float = 1.0,
                  max_history: int = 32) -> None:
         """
@@ -169,6 +181,12 @@ class ObstacleTracker:
             self._tracks[update.key] = track
             self._cache = None
         history = track.history
+        if history:
+            last_t, last_x, last_y = history[-1]
+            allowed_m = self.max_obstacle_speed_mps * max(0.0, stamp_s - last_t) + JUMP_SLACK_M
+            if math.hypot(x_m - last_x, y_m - last_y) > allowed_m:
+                self.counters['velocity_jump'] += 1
+                history.clear()
         if history and abs(stamp_s - history[-1][0]) <= STAMP_EPS_S:
             history[-1] = (history[-1][0], x_m, y_m)
         else:
@@ -176,8 +194,8 @@ class ObstacleTracker:
         while len(history) > self.max_history or (
                 len(history) > 2 and history[0][0] < stamp_s - self.velocity_window_s):
             history.popleft()
-        vx, vy = self._velocity(history)
-        if math.hypot(vx, vy) > self.max_obstacle_speed_mps:
+        vx, vy, raw_speed = self._velocity(history)
+        if raw_speed > self.max_obstacle_speed_mps:
             self.counters['velocity_jump'] += 1
             history.clear()
             history.append((stamp_s, x_m, y_m))
@@ -190,11 +208,21 @@ class ObstacleTracker:
         track.lifetime_s = update.lifetime_s
         return None
 
-    def _velocity(self, history: Deque[Tuple[float, float, float]]) -> Tuple[float, float]:
-        """Least-squares velocity [m/s] over the window; zero below the minimum span."""
-        if len(history) < 2 or history[-1][0] - history[0][0] < self.min_velocity_span_s:
-            return 0.0, 0.0
-        n = float(len(history))
+    def _velocity(self, history: Deque[Tuple[float, float, float]],
+                  ) -> Tuple[float, float, float]:
+        """
+        Return (vx, vy, raw speed) [m/s]: the least-squares velocity, shrunk by its significance.
+
+        Zero with fewer than ``MIN_VELOCITY_SAMPLES`` detections or a span below
+        ``min_velocity_span_s``. The fitted velocity v is multiplied by |v|^2 / (|v|^2 +
+        (k se)^2), se = standard error of the slope from the fit residuals, k =
+        ``VELOCITY_SIGNIFICANCE``: a velocity well above its noise passes unchanged (exact
+        detections: factor 1), a velocity made of position jitter shrinks toward zero, and the
+        estimate stays continuous (no threshold to flicker across).
+        """
+        n = len(history)
+        if n < MIN_VELOCITY_SAMPLES or history[-1][0] - history[0][0] < self.min_velocity_span_s:
+            return 0.0, 0.0, 0.0
         t0 = history[-1][0]
         mean_t = sum(h[0] - t0 for h in history) / n
         mean_x = sum(h[1] for h in history) / n
@@ -206,11 +234,25 @@ class ObstacleTracker:
             sxt += dt * (x - mean_x)
             syt += dt * (y - mean_y)
         if not stt > 0.0:
-            return 0.0, 0.0
+            return 0.0, 0.0, 0.0
         vx, vy = sxt / stt, syt / stt
-        if not (math.isfinite(vx) and math.isfinite(vy)):
-            return 0.0, 0.0
-        return vx, vy
+        ssr = 0.0                                   # residual sum of squares, both axes [m^2]
+        for t, x, y in history:
+            dt = t - t0 - mean_t
+            ex = x - mean_x - vx * dt
+            ey = y - mean_y - vy * dt
+            ssr += ex * ex + ey * ey
+        se2 = ssr / (n - 2) / stt                   # squared standard error of |v| [m^2/s^2]
+        speed2 = vx * vx + vy * vy
+        raw_speed = math.sqrt(speed2)
+        noise2 = VELOCITY_SIGNIFICANCE ** 2 * se2
+        if not speed2 + noise2 > 0.0:
+            return 0.0, 0.0, 0.0
+        factor = speed2 / (speed2 + noise2)
+        vx, vy = factor * vx, factor * vy
+        if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(raw_speed)):
+            return 0.0, 0.0, 0.0
+        return vx, vy, raw_speed
 
     # -- output -----------------------------------------------------------------------------
 

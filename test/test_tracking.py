@@ -99,6 +99,40 @@ def test_velocity_fit_is_robust_to_position_jitter():
     assert speed < 0.25
 
 
+def test_first_noisy_sightings_of_a_static_rock_give_little_velocity():
+    speeds, naive = [], []
+    for seed in range(40):
+        rng = random.Random(seed)
+        tracker = ObstacleTracker()
+        points = []
+        for k in range(3):                    # the first three detections, 0.3 m jitter, 2 Hz
+            t = 0.5 * k
+            points.append((50.0 + rng.gauss(0.0, 0.3), rng.gauss(0.0, 0.3)))
+            tracker.apply([add('s/1', t, *points[-1])], t)
+        o = tracker.obstacles(1.0)[0]
+        speeds.append(math.hypot(o.vx_mps, o.vy_mps))
+        naive.append(math.hypot(points[2][0] - points[1][0], points[2][1] - points[1][1]) / 0.5)
+    mean, naive_mean = sum(speeds) / len(speeds), sum(naive) / len(naive)
+    assert naive_mean > 0.8                   # differencing the last two: ~1 m/s of noise
+    assert mean < 0.3 * naive_mean and mean < 0.3
+    # Before three detections there is no velocity at all.
+    tracker = ObstacleTracker()
+    tracker.apply([add('s/1', 0.0, 1.0)], 0.0)
+    tracker.apply([add('s/1', 1.0, 3.0)], 1.0)
+    assert tracker.obstacles(1.0)[0].vx_mps == 0.0
+
+
+def test_a_moving_obstacle_is_recognised_despite_jitter():
+    rng = random.Random(11)
+    tracker = ObstacleTracker()
+    for k in range(10):                       # 2 m/s north, 0.3 m jitter
+        t = 0.5 * k
+        tracker.apply([add('s/1', t, rng.gauss(0.0, 0.3), 2.0 * t + rng.gauss(0.0, 0.3))], t)
+    o = tracker.obstacles(4.5)[0]
+    assert o.vy_mps == pytest.approx(2.0, abs=0.3)
+    assert abs(o.vx_mps) < 0.3
+
+
 def test_speed_above_the_cap_is_rejected_as_a_jump():
     tracker = ObstacleTracker(max_obstacle_speed_mps=15.0)
     tracker.apply([add('s/1', 0.0, 0.0)], 0.0)
@@ -108,6 +142,14 @@ def test_speed_above_the_cap_is_rejected_as_a_jump():
     assert obstacle.x_m == 300.0
     assert (obstacle.vx_mps, obstacle.vy_mps) == (0.0, 0.0)
     assert tracker.counters['velocity_jump'] == 1
+    # A jump at the second detection already (no fit yet) is caught by the distance.
+    fresh = ObstacleTracker(max_obstacle_speed_mps=15.0)
+    fresh.apply([add('s/1', 0.0, 0.0)], 0.0)
+    fresh.apply([add('s/1', 0.5, 200.0)], 0.5)
+    fresh.apply([add('s/1', 1.0, 201.0)], 1.0)
+    fresh.apply([add('s/1', 1.5, 202.0)], 1.5)
+    assert fresh.counters['velocity_jump'] == 1
+    assert fresh.obstacles(1.5)[0].vx_mps == pytest.approx(2.0)
 
 
 def test_duplicate_identities_in_one_message_last_wins_and_are_counted():
