@@ -132,13 +132,15 @@ def guidance_command(scenario: Scenario, method: str) -> List[str]:
     return cmd
 
 
-def sim_command(scenario_path: str, summary_path: str, method: str, rtf: float) -> List[str]:
+def sim_command(scenario_path: str, summary_path: str, method: str, rtf: float,
+                start_file: str = '') -> List[str]:
     """Command line of the sim_vehicle process."""
     params = {
         'use_sim_time': 'true', 'scenario': scenario_path, 'summary': summary_path,
         'method': method, 'real_time_factor': _float_arg(rtf),
         'wait_for_subscribers': '2',        # guidance_node and the recorder
         'wait_for_guidance': '60.0',        # a loaded machine may start slowly
+        'start_file': start_file,
     }
     cmd = [sys.executable, '-m', 'deepc_avoidance.ros.sim_vehicle_node', '--ros-args']
     for name, value in params.items():
@@ -153,6 +155,11 @@ def _last_line(path: str) -> str:
     except OSError:
         return ''
     return lines[-1] if lines else ''
+
+
+def _check_alive(proc: subprocess.Popen, name: str, log: str) -> None:
+    if proc.poll() is not None:
+        raise ClosedLoopError(f'{name} exited with status {proc.returncode}: {_last_line(log)}')
 
 
 def _stop(proc: Optional[subprocess.Popen], timeout_s: float = 5.0) -> None:
@@ -242,6 +249,7 @@ def run(args: argparse.Namespace) -> int:
     summary_path = os.path.abspath(args.summary) if args.summary else \
         os.path.join(workdir, 'summary.json')
     sim_summary = os.path.join(workdir, 'sim_summary.json')
+    start_file = os.path.join(workdir, 'start')
     logs = {'guidance': os.path.join(workdir, 'guidance.log'),
             'sim': os.path.join(workdir, 'sim.log')}
     writer = None
@@ -260,33 +268,29 @@ def run(args: argparse.Namespace) -> int:
             guidance = subprocess.Popen(guidance_command(scenario, args.method), env=env,
                                         cwd=PACKAGE_ROOT, stdout=glog,
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-            # the recorder must hear the guidance from its first setpoint: start the
-            # simulator (which owns time) only once the guidance's publishers are matched
-            up_by = time.monotonic() + GUIDANCE_START_TIMEOUT_S
-            while not recorder.node.sees_guidance():
-                recorder.spin_once(0.05)
-                if guidance.poll() is not None:
-                    raise ClosedLoopError(
-                        f'guidance_node exited with status {guidance.returncode}: '
-                        f'{_last_line(logs["guidance"])}')
-                if time.monotonic() > up_by:
-                    raise ClosedLoopError(f'guidance_node did not come up within '
-                                          f'{GUIDANCE_START_TIMEOUT_S:.0f} s')
-            recorder.spin_for(0.3)
             sim = subprocess.Popen(sim_command(os.path.abspath(args.scenario), sim_summary,
-                                               args.method, rtf), env=env, cwd=PACKAGE_ROOT,
-                                   stdout=slog, stderr=subprocess.STDOUT,
-                                   stdin=subprocess.DEVNULL)
+                                               args.method, rtf, start_file),
+                                   env=env, cwd=PACKAGE_ROOT, stdout=slog,
+                                   stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
             progress = _Progress(scenario)
-            start = time.monotonic()
             try:
+                # the recorder must hear the guidance from its first setpoint: the simulator
+                # (which owns time) starts when the start file appears, once it is matched
+                up_by = time.monotonic() + GUIDANCE_START_TIMEOUT_S
+                while not recorder.node.sees_guidance() and sim.poll() is None:
+                    recorder.spin_once(0.05)
+                    _check_alive(guidance, 'guidance_node', logs['guidance'])
+                    if time.monotonic() > up_by:
+                        raise ClosedLoopError(f'guidance_node did not come up within '
+                                              f'{GUIDANCE_START_TIMEOUT_S:.0f} s')
+                recorder.spin_for(0.5)
+                with open(start_file, 'w', encoding='utf-8') as f:
+                    f.write('go\n')
+                start = time.monotonic()
                 while sim.poll() is None:
                     recorder.spin_once(0.02)
                     progress.show(recorder)
-                    if guidance.poll() is not None:
-                        raise ClosedLoopError(
-                            f'guidance_node exited with status {guidance.returncode}: '
-                            f'{_last_line(logs["guidance"])}')
+                    _check_alive(guidance, 'guidance_node', logs['guidance'])
                     if time.monotonic() - start > timeout_s:
                         raise ClosedLoopError(f'timeout after {timeout_s:.0f} s wall time')
                 recorder.spin_for(0.5)           # the last messages in flight
@@ -328,10 +332,12 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise ClosedLoopError(f'cannot write output: {_one_line(exc)}') from None
     finally:
+        _stop(sim)              # no-ops unless an error left a process running
+        _stop(guidance)
         if writer is not None:
             writer.abort()
         if ok:
-            for path in (sim_summary, logs['guidance'], logs['sim']):
+            for path in (sim_summary, start_file, logs['guidance'], logs['sim']):
                 if os.path.exists(path):
                     os.unlink(path)
             if os.path.isdir(workdir) and not os.listdir(workdir):

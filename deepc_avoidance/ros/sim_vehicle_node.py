@@ -20,7 +20,8 @@ Collisions are detected against the true obstacle shapes (hull = circle of diame
 ends at the goal (scenario ``goal_tolerance``) or at ``max_time``; the node then writes the
 summary JSON (parameter ``summary``, INTERFACE.md result fields) and exits 0. Before starting,
 it waits up to ``wait_for_guidance`` wall seconds for ``wait_for_subscribers`` subscribers of
-``odom`` and a publisher of ``guidance/turn_rate`` (time stands still at 0 meanwhile). Once
+``odom``, a publisher of ``guidance/turn_rate`` and (if set) the file ``start_file`` (time
+stands still at 0 meanwhile). Once
 setpoints flow, simulated time also waits (up to 2 s wall) whenever the newest setpoint is older
 than ``max_setpoint_lag``, so a CPU-starved guidance at a high real-time factor still steers at
 its own rate.
@@ -86,6 +87,8 @@ PARAMETERS: Dict[str, Any] = {
                          (0.0, 100.0)),
     'wait_for_subscribers': (1, 'subscribers of odom to wait for before starting (the guidance, '
                              'plus e.g. a recorder)', '', (0, 1000)),
+    'start_file': ('', 'also wait until this file exists (a start signal from a supervisor such '
+                   'as closed_loop; "" = none)', '', None),
     'wait_for_guidance': (10.0, 'wall time to wait for the guidance before starting (0: none)',
                           's', (0.0, 600.0)),
 }
@@ -414,9 +417,13 @@ class SimVehicleNode(Node):
             write_json_atomic(self.p['summary'], row)
 
     def guidance_ready(self) -> bool:
-        """Tell whether the guidance subscribes odom and publishes guidance/turn_rate."""
+        """Tell whether odom, goal_pose, /clock are subscribed and guidance/turn_rate published."""
+        start_file = self.p['start_file']
         return (self.count_subscribers('odom') >= int(self.p['wait_for_subscribers'])
-                and self.count_publishers('guidance/turn_rate') > 0)
+                and self.count_subscribers('goal_pose') > 0
+                and self.count_subscribers('/clock') >= int(self.p['wait_for_subscribers'])
+                and self.count_publishers('guidance/turn_rate') > 0
+                and (not start_file or os.path.exists(start_file)))
 
 
 def run(node: SimVehicleNode, executor: Executor) -> None:
