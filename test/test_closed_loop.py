@@ -20,7 +20,7 @@ from deepc_avoidance.sim.scenario import load_scenario  # noqa: E402, I100
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 SCENARIOS = os.path.join(ROOT, 'config', 'scenarios')
-RTF = 25.0
+RTF = 40.0
 
 
 def _env(domain_id):
