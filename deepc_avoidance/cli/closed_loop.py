@@ -39,7 +39,7 @@ from deepc_avoidance.sim.scenario import load_scenario, Scenario, ScenarioError
 from deepc_avoidance.types import METHODS
 
 PROG = 'closed_loop'
-DEFAULT_RTF = 10.0
+DEFAULT_RTF = 20.0
 """Default real-time factor of closed_loop (simulated seconds per wall second)."""
 
 
