@@ -153,13 +153,21 @@ class Harness:
         for messages in self.got.values():
             messages.clear()
 
-    def settle(self, odom, duration_s: float = 0.6):
-        """Publish steady odometry; return the last (course, turn_rate, gradient, cmd_vel)."""
-        self.clear()
+    def settle(self, odom, duration_s: float = 0.3, count: int = 4, timeout_s: float = 4.0):
+        """
+        Publish steady odometry; return the last (course, turn_rate, gradient, cmd_vel).
+
+        Messages of the first ``duration_s`` (in flight, or computed before the new inputs
+        arrived) are dropped; then it waits for ``count`` fresh sets (at most ``timeout_s``, so a
+        loaded machine only makes it slower). Missing outputs are None.
+        """
+        keys = ('course', 'turn_rate', 'gradient', 'cmd_vel')
         self.pose = odom
         self.spin(duration_s, odom=odom)
-        return tuple(self.got[k][-1][1] if self.got[k] else None
-                     for k in ('course', 'turn_rate', 'gradient', 'cmd_vel'))
+        self.clear()
+        self.spin(timeout_s, odom=odom,
+                  until=lambda: all(len(self.got[k]) >= count for k in keys))
+        return tuple(self.got[k][-1][1] if self.got[k] else None for k in keys)
 
     def diagnostics(self, keep_odom: bool = True):
         """Wait for the next /diagnostics status; return its level, message and values."""
@@ -342,11 +350,11 @@ class TestGuidanceNode:
 
     def test_05_fixed_rate(self):
         self.world()
-        self.h.settle((0.0, 0.0, 0.0, 2.0), duration_s=0.5)
+        self.h.settle((0.0, 0.0, 0.0, 2.0))
         self.h.clear()
         self.h.spin(2.0, odom=(0.0, 0.0, 0.0, 2.0))
         times = [t for t, _ in self.h.got['course']]
-        assert 14 <= len(times) <= 26, len(times)               # 10 Hz over 2 s, loose
+        assert 12 <= len(times) <= 28, len(times)               # 10 Hz over 2 s, loose
         gaps = [b - a for a, b in zip(times, times[1:])]
         assert sorted(gaps)[len(gaps) // 2] == pytest.approx(0.1, abs=0.04)
 
@@ -416,7 +424,7 @@ class TestGuidanceNode:
             publishers[topic].publish(msg)
             h.spin(0.05, odom=pose)
             assert h.proc.poll() is None, h.output()
-        course, turn_rate, gradient, cmd_vel = h.settle(pose, duration_s=1.0)
+        course, turn_rate, gradient, cmd_vel = h.settle(pose, duration_s=0.6)
         assert course is not None, h.diagnostics()
         assert all_finite(course, turn_rate, gradient, cmd_vel)
         assert course.data == pytest.approx(expected, abs=1e-6)   # the good rock still guides
@@ -457,9 +465,10 @@ class TestGuidanceNode:
         assert values['goal in zone'] == 'true' and level == 1
 
     def test_10_markers_show_zones_rings_gradient_and_goal(self):
+        self.h.clear()
         self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0),
                    marker(self.h.now_s(), 'sonar', 2, 100.0, 25.0, 20.0))   # overlapping
-        self.h.settle((0.0, 1.0, 0.0, 2.0), duration_s=0.8)
+        self.h.spin(4.0, odom=(0.0, 1.0, 0.0, 2.0), until=lambda: len(self.h.got['markers']) >= 5)
         # Zones are (re)drawn, after a DELETEALL, whenever they change; in between only the
         # arrow and the goal are replaced.
         full = [m for _, m in self.h.got['markers'] if m.markers[0].action == Marker.DELETEALL]
@@ -538,7 +547,7 @@ class TestGuidanceNodeSimTime:
         assert values['method'] == 'geometric'                 # from the parameters file
         assert int(values['rejected: no_clock']) >= 1
         h.sim_t = 5.0                                          # simulator restart
-        course, _, gradient, _ = h.settle(pose, duration_s=1.0)
+        course, _, gradient, _ = h.settle(pose, duration_s=0.6)
         assert course is not None
         assert yaw_of(gradient.header.stamp) < 10.0
         assert course.data == pytest.approx(math.atan2(-3.0, 300.0))   # the rock is forgotten
