@@ -81,7 +81,7 @@ PARAMETERS: Dict[str, Any] = {
     'seed': (0, 'seed of the sonar noise and dropouts', '', (0, 2 ** 31 - 1)),
     'setpoint_timeout': (1.0, 'setpoints older than this: hold the course, no feed-forward',
                          's', (0.01, 100.0)),
-    'max_setpoint_lag': (0.5, 'once setpoints flow, simulated time waits (up to 2 s wall) when '
+    'max_setpoint_lag': (0.25, 'once setpoints flow, simulated time waits (up to 2 s wall) when '
                          'the newest is older than this (a CPU-starved guidance at a high '
                          'real-time factor still steers at its rate; 0: never wait)', 's',
                          (0.0, 100.0)),
