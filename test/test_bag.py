@@ -207,6 +207,18 @@ def test_no_odometry(tmp_path):
         B.BagReader(tmp_path / 'bag')
 
 
+def test_odometry_topic_without_messages(tmp_path):
+    store = B.jazzy_typestore()
+    with Writer(tmp_path / 'bag', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        writer.add_connection('/odom', ODOM, typestore=store)
+        goal = writer.add_connection('/goal_pose', 'geometry_msgs/msg/PoseStamped',
+                                     typestore=store)
+        msg = B.pose_stamped_msg(0, 'map', 1.0, 2.0)
+        writer.write(goal, 1, store.serialize_cdr(msg, msg.__msgtype__))
+    with pytest.raises(B.NoOdometryError, match='/odom has no messages'):
+        B.BagReader(tmp_path / 'bag')
+
+
 def test_odometry_of_the_wrong_type(tmp_path):
     records = [r for r in _inputs() if not r[0].endswith('/odom')]
     records.append(('/auv1/odom', B.float64_msg(1.0), 10))

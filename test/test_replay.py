@@ -182,6 +182,16 @@ def test_out_with_inputs_holds_inputs_and_the_four_guidance_topics(tmp_path, cap
     assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == ['metadata.yaml', 'out.mcap']
 
 
+def test_replayed_topics_follow_the_namespace_of_the_odometry(tmp_path, capsys):
+    records = [(f'/auv7{topic}', msg, t_ns) for topic, msg, t_ns in _straight_run(n=20)]
+    bag = _write(tmp_path / 'in', records)
+    rc, _, err = _run(capsys, bag, '--out', tmp_path / 'out')
+    assert rc == 0, err
+    assert {t for t, _, _ in _OutReader(tmp_path / 'out').rows} == {
+        '/auv7/guidance/course', '/auv7/guidance/turn_rate', '/auv7/guidance/gradient',
+        '/auv7/guidance/cmd_vel'}
+
+
 def test_summary_and_plot(tmp_path, capsys):
     records = _straight_run(goal=(300.0, 0.0), y0_m=2.0, n=600,
                             obstacles=[{'id': 1, 'x': 40.0, 'y': 0.0, 'radius': 10.0}])
