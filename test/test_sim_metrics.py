@@ -77,3 +77,12 @@ def test_side_switches_counts_a_change_of_passing_side_near_an_obstacle():
     far = np.where(x < 90.0, 200.0, -200.0)
     assert side_switches(s, x / 2.0, x, far) == 0
     assert path_length([0.0, 3.0], [0.0, 4.0]) == pytest.approx(5.0)
+
+
+def test_an_obstacle_nearly_on_the_axis_defines_no_side_until_it_is_passed():
+    # rock 3 m north of the straight line: the vehicle swerves north and passes with the rock
+    # to starboard; the 3 m offset on the approach (rock 'to port') is no side, so no switch
+    s = _scenario([{'id': 1, 'x': 100.0, 'y': 3.0, 'radius': 10.0}])
+    x = np.linspace(0.0, 200.0, 201)
+    y = np.clip(30.0 - np.abs(x - 100.0) * 0.5, 0.0, None)
+    assert side_switches(s, x / 2.0, x, y) == 0

@@ -12,7 +12,8 @@ and the extras
                       (setpoints with |r| < 1e-3 rad/s are ignored)
     near_misses       separate episodes with clearance under 5 m
     side_switches     changes of the side on which the vehicle passes an obstacle while within
-                      3 zone radii of it; side = sign of cross(goal direction, vehicle->obstacle)
+                      3 zone radii of it; side = sign of cross(goal direction, vehicle->obstacle),
+                      defined when that lateral offset exceeds the obstacle's smaller semi-axis
     duration          simulated time of the run [s]
 
 ``min_clearance`` is the smallest signed distance between the vehicle's position and any true
@@ -40,7 +41,11 @@ SIDE_RANGE_ZONE_RADII = 3.0
 """Side switches are counted while within this many zone radii of an obstacle."""
 
 SIDE_DEADBAND_M = 1.0
-"""Lateral offsets below this do not define a side (vehicle on the symmetry axis) [m]."""
+"""Lateral offsets below this, or below the obstacle's smaller semi-axis, define no side [m].
+
+While the vehicle passes an obstacle the centre lies at least about its radius off the line to
+the goal; offsets smaller than that (approach with the obstacle ahead, vehicle near the axis) say
+nothing about the passing side."""
 
 
 def clearance_series(scenario: Scenario, t_s: Sequence[float], x_m: Sequence[float],
@@ -96,8 +101,9 @@ def side_switches(scenario: Scenario, t_s: Sequence[float], x_m: Sequence[float]
     Count changes of passing side per obstacle while within 3 zone radii of it (summed).
 
     The side of obstacle o at a sample is sign(cross(g, p_o - p)) with g the unit direction
-    from the vehicle to the goal; lateral offsets |cross| < 1 m are ignored. The side memory
-    of an obstacle is cleared when the vehicle leaves its neighbourhood.
+    from the vehicle to the goal; lateral offsets |cross| below max(1 m, the obstacle's smaller
+    semi-axis) are ignored. The side memory of an obstacle is cleared when the vehicle leaves its
+    neighbourhood. A mover that crosses the vehicle's track also changes sides (counted).
     """
     gx, gy = scenario.goal
     margin = safety_factor * scenario.vehicle.length
@@ -115,7 +121,7 @@ def side_switches(scenario: Scenario, t_s: Sequence[float], x_m: Sequence[float]
             if norm < 1e-9:
                 continue
             lateral = (dgx * (oy - y) - dgy * (ox - x)) / norm
-            if abs(lateral) < SIDE_DEADBAND_M:
+            if abs(lateral) < max(SIDE_DEADBAND_M, o.b):
                 continue
             side = 1 if lateral > 0.0 else -1
             if last != 0 and side != last:
