@@ -47,6 +47,9 @@ MAX_CURVATURE_RADIUS_M = 1000.0
 RECENT_REJECTION_S = 5.0
 """Diagnostics WARN for this long after a rejected input [s]."""
 
+IGNORED_REASONS = frozenset({'unsupported_type'})
+"""Rejections that are counted but do not make the diagnostics WARN."""
+
 
 @dataclass(frozen=True)
 class SessionParams:
@@ -230,8 +233,15 @@ class GuidanceSession:
     # -- bookkeeping ------------------------------------------------------------------------
 
     def reject(self, reason: str, now_s: Optional[float] = None) -> None:
-        """Count a rejected input (message or marker) by reason."""
+        """
+        Count a rejected input (message or marker) by reason.
+
+        Diagnostics WARN for ``RECENT_REJECTION_S`` after it, except for ``IGNORED_REASONS``
+        (markers of other types are ignored by contract: counted, not a fault).
+        """
         self.rejected[reason] += 1
+        if reason in IGNORED_REASONS:
+            return
         self._last_reject_reason = reason
         if now_s is not None and math.isfinite(now_s):
             self._last_reject_s = now_s

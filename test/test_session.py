@@ -6,11 +6,12 @@ import random
 from deepc_avoidance.adapters import GoalSample, MarkerUpdate, OdomSample
 from deepc_avoidance.guidance import Guidance
 from deepc_avoidance.session import (cmd_vel_turn_rate, ERROR, GuidanceSession, OK,
-                                     SessionParams, WARN)
+                                     RECENT_REJECTION_S, SessionParams, WARN)
 from deepc_avoidance.types import GuidanceParams
 from hypothesis import given, settings, strategies as st
 import pytest
 from ros_helpers import current_msg, goal_msg, marker, marker_array, odom_msg
+from visualization_msgs.msg import Marker
 
 R_ZONE_2005 = 10.0 + 2.0 * 5.8   # obstacle radius + n * L [m]
 
@@ -178,6 +179,23 @@ def test_message_rejections_are_counted_by_reason_in_diagnostics():
     assert values['rejected: malformed'] == '1'
     assert values['rejected: bad_size'] == '1'
     assert values['rejected messages'] == '7'
+    # A rejected marker makes a guiding session WARN for a while; markers of other types are
+    # ignored by contract: counted, but no WARN for them.
+    for marker_type, size, expected in ((9, 10.0, (OK, 'guiding')),
+                                        (Marker.CYLINDER, -1.0,
+                                         (WARN, 'guiding; rejected input (bad_size)'))):
+        other = make()
+        other.on_obstacles(marker_array(marker(1.0, marker_id=3, marker_type=marker_type,
+                                               size_x_m=size)), 1.0)
+        assert sum(other.rejected.values()) == 1
+        other.push_odom(OdomSample(1.0, 0.0, 0.0, 0.0, 2.0, 0.0), 1.0)
+        other.push_goal(GoalSample(1.0, 300.0, 0.0), 1.0)
+        other.tick(1.0)
+        assert other.diagnostics(1.0)[:2] == expected
+        later = 1.0 + RECENT_REJECTION_S
+        other.push_odom(OdomSample(later, 1.0, 0.0, 0.0, 2.0, 0.0), later)
+        other.tick(later)
+        assert other.diagnostics(later)[0] == OK
 
 
 def test_body_frame_obstacle_equals_its_world_twin():
