@@ -244,6 +244,11 @@ class _RosbagsSource:
         """Return the message types this source can deserialise."""
         return sorted(set(self.reader.typestore.fielddefs) | set(jazzy_typestore().fielddefs))
 
+    def typestore_for(self, msgtype: str) -> Any:
+        """Return the typestore defining ``msgtype`` as the bag does (its own definitions)."""
+        own = self.reader.typestore
+        return own if msgtype in own.fielddefs else jazzy_typestore()
+
     def iterate(self, topics: Sequence[str]) -> Iterator[Tuple[str, str, int, bytes, Any]]:
         """Yield (topic, msgtype, log_time_ns, data, msg) of ``topics`` in log-time order."""
         conns = [c for c in self.reader.connections if c.topic in topics]
@@ -302,6 +307,10 @@ class _McapSource:
     def known_types(self) -> List[str]:
         """Return the message types this source can deserialise (those with a schema)."""
         return sorted(set(self.topics.values()))
+
+    def typestore_for(self, msgtype: str) -> Any:
+        """Return the ROS 2 Jazzy typestore (the schemas are not turned into a typestore)."""
+        return jazzy_typestore()
 
     def iterate(self, topics: Sequence[str]) -> Iterator[Tuple[str, str, int, bytes, Any]]:
         """Yield (topic, msgtype, log_time_ns, data, msg) of ``topics`` in log-time order."""
@@ -381,6 +390,15 @@ class BagReader:
     def end_ns(self) -> int:
         """Return the log time just after the latest message [ns]."""
         return int(self._source.end_ns)
+
+    def typestore_for(self, msgtype: str) -> Any:
+        """
+        Return a rosbags typestore with the bag's own definition of ``msgtype``.
+
+        Copying raw messages into another bag must keep the definition they were serialised
+        with (a Galactic bag's Marker has fewer fields than Jazzy's).
+        """
+        return self._source.typestore_for(msgtype)
 
     def message_count(self, roles: Optional[Sequence[str]] = None) -> int:
         """Return the number of messages of ``roles`` (default: all found roles) per the index."""
@@ -512,12 +530,16 @@ class BagWriter:
             self.abort()
             raise BagWriteError(f'cannot write {self.path}: {err}') from None
 
-    def _connection(self, topic: str, msgtype: str) -> Any:
+    def _connection(self, topic: str, msgtype: str, typestore: Any = None) -> Any:
         conn = self._connections.get(topic)
         if conn is None:
-            if msgtype not in self.typestore.fielddefs:
+            store = typestore if typestore is not None else self.typestore
+            if msgtype not in store.fielddefs:
                 raise BagWriteError(f'cannot write {topic}: unknown message type {msgtype!r}')
-            conn = self._writer.add_connection(topic, msgtype, typestore=self.typestore)
+            try:
+                conn = self._writer.add_connection(topic, msgtype, typestore=store)
+            except Exception as err:  # rosbags WriterError, a definition it cannot render
+                raise BagWriteError(f'cannot write {topic}: {err}') from None
             self._connections[topic] = conn
         elif conn.msgtype != msgtype:
             raise BagWriteError(f'cannot write {msgtype} on {topic}: it carries {conn.msgtype}')
@@ -529,9 +551,15 @@ class BagWriter:
         conn = self._connection(topic, msgtype)
         self._writer.write(conn, int(log_time_ns), self.typestore.serialize_cdr(msg, msgtype))
 
-    def write_raw(self, topic: str, msgtype: str, data: bytes, log_time_ns: int) -> None:
-        """Write already serialised CDR bytes of a Jazzy message type onto ``topic``."""
-        self._writer.write(self._connection(topic, msgtype), int(log_time_ns), data)
+    def write_raw(self, topic: str, msgtype: str, data: bytes, log_time_ns: int, *,
+                  typestore: Any = None) -> None:
+        """
+        Write already serialised CDR bytes onto ``topic``.
+
+        :param typestore: where the definition of ``msgtype`` comes from (default ROS 2 Jazzy;
+            ``BagReader.typestore_for`` when copying from another bag).
+        """
+        self._writer.write(self._connection(topic, msgtype, typestore), int(log_time_ns), data)
 
     def close(self) -> None:
         """Finish the bag and rename it into place."""

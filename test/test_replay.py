@@ -182,6 +182,33 @@ def test_out_with_inputs_holds_inputs_and_the_four_guidance_topics(tmp_path, cap
     assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == ['metadata.yaml', 'out.mcap']
 
 
+def test_inputs_of_an_older_distro_are_copied_with_their_own_definitions(tmp_path, capsys):
+    """A Galactic bag: its Marker has fewer fields than Jazzy's; the copy must stay readable."""
+    from rosbags.typesys import get_typestore, Stores
+    older = get_typestore(Stores.ROS2_GALACTIC)
+    assert 'texture' not in [n for n, _ in older.fielddefs['visualization_msgs/msg/Marker'][1]]
+    jazzy_markers = B.marker_array_msg(0, 'map', [{'id': 4, 'x': 50.0, 'y': 3.0, 'radius': 6.0}])
+    marker = jazzy_markers.markers[0]
+    names = [n for n, _ in older.fielddefs['visualization_msgs/msg/Marker'][1]]
+    fields = {n: getattr(marker, n) for n in names}
+    old_marker = older.types['visualization_msgs/msg/Marker'](**fields)
+    old_array = older.types['visualization_msgs/msg/MarkerArray'](markers=[old_marker])
+    records = _straight_run(n=20)
+    conns = {}
+    with Writer(tmp_path / 'old', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        for topic, msg, t_ns in records + [('/obstacles', old_array, 50)]:
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, msg.__msgtype__, typestore=older)
+            writer.write(conns[topic], t_ns, older.serialize_cdr(msg, msg.__msgtype__))
+    rc, _, err = _run(capsys, tmp_path / 'old', '--out', tmp_path / 'out', '--with-inputs',
+                      '--summary', tmp_path / 's.json')
+    assert rc == 0, err
+    assert json.loads((tmp_path / 's.json').read_text())['min_clearance'] is not None
+    copied = [m for t, _, m in _OutReader(tmp_path / 'out').rows if t == '/obstacles']
+    assert len(copied) == 1 and copied[0].markers[0].pose.position.x == 50.0
+    assert copied[0].markers[0].scale.x == 12.0
+
+
 def test_replayed_topics_follow_the_namespace_of_the_odometry(tmp_path, capsys):
     records = [(f'/auv7{topic}', msg, t_ns) for topic, msg, t_ns in _straight_run(n=20)]
     bag = _write(tmp_path / 'in', records)

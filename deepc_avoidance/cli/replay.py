@@ -370,7 +370,8 @@ def replay(reader: BagReader, params: SessionParams, *, writer: Optional[BagWrit
                     result.path.append((stamps.latest_ns or 0, session.odom.x_m,
                                         session.odom.y_m))
             if writer is not None and with_inputs:
-                writer.write_raw(message.topic, message.msgtype, message.data, t_ns)
+                writer.write_raw(message.topic, message.msgtype, message.data, t_ns,
+                                 typestore=reader.typestore_for(message.msgtype))
             bar.update(1)
     if next_tick is not None and next_tick <= result.end_ns:
         tick(next_tick)
