@@ -271,3 +271,36 @@ def test_message_builders_reject_unknown_types_and_fields():
     with pytest.raises(B.BagWriteError, match='no field'):
         B.new_message('std_msgs/msg/Float64', value=1.0)
     assert B.stamp_ns(B.time_msg(12_345_678_901)) == 12_345_678_901
+
+
+@pytest.mark.parametrize('kind', ['mcap', 'sqlite3'])
+def test_any_damage_gives_messages_or_a_bag_error_never_a_crash(tmp_path, kind):
+    """Truncations and byte flips all over a bag: either it reads, or BagError; nothing else."""
+    import random
+    rng = random.Random(5)
+    storage = StoragePlugin.MCAP if kind == 'mcap' else StoragePlugin.SQLITE3
+    src = _write_rosbags(tmp_path / 'src', _inputs(n_odom=30), storage) if kind == 'sqlite3' \
+        else _write_mcap_dir(tmp_path / 'src', _inputs(n_odom=30))
+    (data_file,) = [p for p in src.iterdir() if p.name != 'metadata.yaml']
+    data = data_file.read_bytes()
+    outcomes = {'read': 0, 'error': 0}
+    for trial in range(30):
+        bag = tmp_path / f'bag{trial}'
+        shutil.copytree(src, bag)
+        damaged = bytearray(data)
+        if trial % 3 == 0:
+            damaged = damaged[:rng.randrange(len(damaged))]
+        else:
+            for _ in range(rng.randint(1, 8)):
+                damaged[rng.randrange(len(damaged))] ^= 1 << rng.randrange(8)
+        (bag / data_file.name).write_bytes(bytes(damaged))
+        try:
+            with B.BagReader(bag) as reader:
+                for message in reader.messages():
+                    assert message.msg is not None
+            outcomes['read'] += 1
+        except B.BagError as err:
+            assert '\n' not in str(err)
+            outcomes['error'] += 1
+    assert outcomes['error'] > 0
+
