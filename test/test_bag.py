@@ -303,4 +303,3 @@ def test_any_damage_gives_messages_or_a_bag_error_never_a_crash(tmp_path, kind):
             assert '\n' not in str(err)
             outcomes['error'] += 1
     assert outcomes['error'] > 0
-
