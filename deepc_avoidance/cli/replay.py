@@ -990,7 +990,9 @@ def run(args: argparse.Namespace) -> int:
     print(f'replay: {info["setpoints"]} setpoints in {info["ticks"]} ticks from '
           f'{info["duration_s"]:.1f} s of bag ({params.guidance.method}, '
           f'{params.rate_hz:g} Hz) in {wall_s:.2f} s'
-          + (f' ({speed:.0f}x real time)' if speed else ''))
+          + (f' ({speed:.0f}x real time)' if speed else '')
+          + ''.join(f'; {n} ticks {state}' for state, n in info['states'].items()
+                    if state != 'ok'))
     if cmp_result is not None:
         print(cmp_result.describe())
         return EXIT_OK if cmp_result.passed else EXIT_COMPARE_FAILED
