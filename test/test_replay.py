@@ -371,6 +371,13 @@ def test_params_file_forms_and_errors(tmp_path, capsys):
         assert len(err.strip().splitlines()) == 1
 
 
+def test_the_nodes_own_params_file_is_understood_completely():
+    """config/guidance.yaml lists every node parameter: replay must know each one (no drift)."""
+    values = R.parameters_from_yaml(str(REPO / 'config' / 'guidance.yaml'))
+    assert set(values) == set(R.NODE_PARAMETERS)
+    assert R.session_params(values) == SessionParams()  # the file holds the node's defaults
+
+
 # -- errors ------------------------------------------------------------------------------------
 
 def _chunk_middle(path):
