@@ -33,6 +33,7 @@ def _check_schema(row):
     assert isinstance(row['side_switches'], int) and isinstance(row['near_misses'], int)
     assert row['failure'] is None or isinstance(row['failure'], str)
     assert (row['failure'] is None) == (row['reached'] and not row['collision'])
+    assert isinstance(row['as_expected'], bool)
     assert 0.0 <= row['max_abs_turn_rate'] <= row['max_turn_rate'] + 1e-9
     assert row['mean_abs_turn_rate'] <= row['max_abs_turn_rate'] + 1e-12
     assert row['path_length'] > 0.0
@@ -114,6 +115,7 @@ def test_failure_reason_for_an_unreachable_run(tmp_path, capsys):
     assert code == 0
     (row,) = json.loads(path.read_text())
     assert not row['reached'] and row['failure'].startswith('goal not reached')
+    assert row['as_expected'] is False
     assert 'failures: 1' in out
 
 

@@ -22,8 +22,9 @@ Rows (``--json``, a list): the contract fields of INTERFACE.md (``scenario, meth
 collision, min_clearance, path_length, max_abs_turn_rate, mean_abs_turn_rate, time_to_goal,
 steps, mean_step_us, p99_step_us``) plus ``chatter_per_min``, ``side_switches``,
 ``near_misses``, ``duration`` (see :mod:`deepc_avoidance.sim.metrics`), ``seed`` (random
-scenarios; null for files), ``max_turn_rate`` (the limit used) and ``failure`` (null, or the
-reason: collision, goal not reached, run error).
+scenarios; null for files), ``max_turn_rate`` (the limit used), ``failure`` (null, or the
+reason: collision, goal not reached, run error) and ``as_expected`` (the result agrees with
+the scenario's ``expect``: e.g. ``goal_inside_zone`` does not require reaching the goal).
 
 ``--plot FILE.png``: per scenario, the paths of all methods over the true obstacles and the
 safety zones (Fig. 11 style) and the turn-rate setpoints over time (Fig. 12 style). One
@@ -72,7 +73,7 @@ CONTRACT_FIELDS = ('scenario', 'method', 'reached', 'collision', 'min_clearance'
 """Fields every row has (INTERFACE.md "Run results")."""
 
 EXTRA_FIELDS = ('chatter_per_min', 'side_switches', 'near_misses', 'duration', 'seed',
-                'max_turn_rate', 'failure')
+                'max_turn_rate', 'failure', 'as_expected')
 """Fields the benchmark adds."""
 
 TIMING_FIELDS = ('mean_step_us', 'p99_step_us')
@@ -228,7 +229,10 @@ def failure_reason(row: Dict[str, Any], scenario: Scenario, result: Any) -> Opti
             why += ', goal inside a safety zone'
         if result.inside_zone and result.inside_zone[-1]:
             why += ', vehicle inside a safety zone'
-        return why + ')'
+        why += ')'
+        if not scenario.expect.reached:
+            why += '; expected: the scenario does not require reaching the goal'
+        return why
     return None
 
 
@@ -262,12 +266,14 @@ def run_task(task: Tuple[int, Any, str, Optional[float], Optional[float], bool]
         result = run_offline(scenario, method, seed=seed or 0, max_time_s=max_time)
     except Exception as e:  # noqa: B902 (a crashing run is a result: listed, exit status 1)
         row = _empty_row(scenario, method)
-        row.update(seed=seed, max_turn_rate=scenario.vehicle.max_turn_rate,
+        row.update(seed=seed, max_turn_rate=scenario.vehicle.max_turn_rate, as_expected=False,
                    failure=f'error: {type(e).__name__}: {e}'.splitlines()[0])
         return index, row, None
     row = dict(result.row)
     row.update(seed=seed, max_turn_rate=scenario.vehicle.max_turn_rate,
-               failure=failure_reason(row, scenario, result))
+               failure=failure_reason(row, scenario, result),
+               as_expected=bool((row['reached'] or not scenario.expect.reached)
+                                and (not row['collision'] or scenario.expect.collision)))
     traj = None
     if keep:
         traj = {'scenario': scenario, 'method': method, 't_s': result.t_s, 'x_m': result.x_m,
@@ -353,7 +359,8 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
     """
     Return one summary per method over all scenarios.
 
-    Fields: method, runs, reached, collisions, failures, errors, near_misses (sum),
+    Fields: method, runs, reached, collisions, failures, unexpected (runs whose result
+    contradicts the scenario's ``expect``), errors, near_misses (sum),
     side_switches (sum), max_abs_turn_rate (max), mean of the per-run peaks, and
     ``path_vs_dipole``: the mean ratio path / dipole path over the scenarios both solved
     (reached, no collision), with ``shorter_or_equal`` of those and their count ``paired``.
@@ -375,6 +382,7 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
             'method': m, 'runs': len(mine), 'reached': sum(bool(r['reached']) for r in mine),
             'collisions': sum(bool(r['collision']) for r in mine),
             'failures': len(mine) - len(ok),
+            'unexpected': sum(1 for r in mine if not r.get('as_expected', True)),
             'errors': sum(1 for r in mine if (r['failure'] or '').startswith('error')),
             'near_misses': sum(r['near_misses'] or 0 for r in mine),
             'side_switches': sum(r['side_switches'] or 0 for r in mine),
@@ -389,7 +397,8 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
 
 SUMMARY_COLUMNS = (
     ('method', 'method', 's'), ('runs', 'runs', 'd'), ('reached', 'reached', 'd'),
-    ('collisions', 'collisions', 'd'), ('failures', 'failures', 'd'), ('errors', 'errors', 'd'),
+    ('collisions', 'collisions', 'd'), ('failures', 'failures', 'd'),
+    ('unexpected', 'not as expected', 'd'), ('errors', 'errors', 'd'),
     ('near_misses', 'near misses', 'd'), ('side_switches', 'side sw.', 'd'),
     ('max_abs_turn_rate', 'max peak |r|', '.3f'),
     ('mean_peak_turn_rate', 'mean peak |r|', '.3f'),
