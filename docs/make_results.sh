@@ -14,7 +14,8 @@
 #   docs/results/perf.{json,md}               benchmark --perf
 #   docs/RESULTS.md                           the results section (tables, pictures, targets)
 #
-# Environment: MC_SEEDS (default 1000), MC_SEED0 (first seed, default 0), WORKERS (default 2).
+# Environment: MC_SEEDS (default 1000), MC_SEED0 (first seed, default 0), WORKERS (default 2),
+# REV (source revision written into RESULTS.md; default: git describe --always --dirty).
 # Outputs are built in a temporary directory and moved into place only when every step worked.
 set -euo pipefail
 
@@ -79,7 +80,7 @@ echo "== perf" >&2
 "${BENCH[@]}" --perf --json "$OUT/perf.json" --markdown "$OUT/perf.md" > "$OUT/perf.txt"
 
 echo "== RESULTS.md" >&2
-REV=$(git describe --always --dirty 2>/dev/null || echo unknown)
+REV=${REV:-$(git describe --always --dirty 2>/dev/null || echo unknown)}
 "$PY" -c 'import sys
 from deepc_avoidance.cli.benchmark import results_report
 sys.stdout.write(results_report(sys.argv[1], mc_seeds=int(sys.argv[2]), mc_seed0=int(sys.argv[3]),
