@@ -240,7 +240,7 @@ def test_summary_and_plot(tmp_path, capsys):
 
 # -- --compare against a node-like recording ---------------------------------------------------
 
-def _node_like_recording(params, *, phase_ns=49_900_000, duration_s=30.0):
+def _node_like_recording(params, *, phase_ns=49_900_000, duration_s=30.0, t0_ns=0):
     """
     Simulate the node and the recorder with their own timing and write what a recorder logs.
 
@@ -248,32 +248,36 @@ def _node_like_recording(params, *, phase_ns=49_900_000, duration_s=30.0):
     t + 0.2 ms; from 20 s to 24 s the recorder logs it 2 s late), sonar obstacles at 2 Hz (one
     moving), a current; the node ticks at ``phase_ns`` + k / rate_hz on the GuidanceSession and
     its outputs are logged 0.3 ms later. With a phase just before an odometry publication, a
-    newer odometry sample is logged before the gradient computed on the older one.
+    newer odometry sample is logged before the gradient computed on the older one. All times
+    start at ``t0_ns`` (0: sim time; ~1.7e18: wall-clock stamps of a vehicle).
     """
     events = []  # (node receive time ns, kind, message, recorder log time ns, topic)
-    events.append((0, 'goal', B.pose_stamped_msg(0, 'map', 250.0, 0.0), 100_000, '/goal_pose'))
-    events.append((300_000, 'current', B.twist_stamped_msg(0, 'map', 0.1, -0.2), 250_000,
-                   '/current'))
+    events.append((t0_ns, 'goal', B.pose_stamped_msg(t0_ns, 'map', 250.0, 0.0), t0_ns + 100_000,
+                   '/goal_pose'))
+    events.append((t0_ns + 300_000, 'current', B.twist_stamped_msg(t0_ns, 'map', 0.1, -0.2),
+                   t0_ns + 250_000, '/current'))
     end_ns = int(duration_s * 1e9)
     for t_ns in range(0, end_ns, 50 * MS):
         t_s = t_ns * 1e-9
-        odom = B.odometry_msg(t_ns, 2.0 * t_s, 1.0 + 0.05 * t_s, 0.02, 2.0, 0.1)
+        odom = B.odometry_msg(t0_ns + t_ns, 2.0 * t_s, 1.0 + 0.05 * t_s, 0.02, 2.0, 0.1)
         backlog_ns = 2_000 * MS if 20.0 <= t_s < 24.0 else 0  # the recorder falls behind
-        events.append((t_ns + 200_000, 'odom', odom, t_ns + 100_000 + backlog_ns, '/odom'))
+        events.append((t0_ns + t_ns + 200_000, 'odom', odom,
+                       t0_ns + t_ns + 100_000 + backlog_ns, '/odom'))
     # Sonar scans 10 ms before an odometry sample: the node ticks on the older sample with the
     # newer scan already received (stamped after the sample it uses).
     for t_ns in range(240 * MS, end_ns, 500 * MS):
         t_s = t_ns * 1e-9
         obs = [{'id': 1, 'x': 60.0, 'y': -2.0, 'radius': 6.0},
                {'id': 2, 'x': 95.0 - 0.5 * t_s, 'y': 12.0, 'a': 9.0, 'b': 5.0, 'yaw': 0.3}]
-        events.append((t_ns + 400_000, 'obstacles', B.marker_array_msg(t_ns, 'map', obs),
-                       t_ns + 350_000, '/obstacles'))
+        events.append((t0_ns + t_ns + 400_000, 'obstacles',
+                       B.marker_array_msg(t0_ns + t_ns, 'map', obs), t0_ns + t_ns + 350_000,
+                       '/obstacles'))
     events.sort(key=lambda e: e[0])
     session = GuidanceSession(params)
     period_ns = int(round(1e9 / params.rate_hz))
     records = [(e[4], e[2], e[3]) for e in events]
     i = 0
-    for tick_ns in range(phase_ns, end_ns, period_ns):
+    for tick_ns in range(t0_ns + phase_ns, t0_ns + end_ns, period_ns):
         while i < len(events) and events[i][0] <= tick_ns:
             _, kind, msg, _, _ = events[i]
             getattr(session, f'on_{kind}')(msg, events[i][0] * 1e-9)
@@ -282,7 +286,7 @@ def _node_like_recording(params, *, phase_ns=49_900_000, duration_s=30.0):
         if res.output is None:
             continue
         out, odom = res.output, session.odom
-        stamp = int(round(res.odom_stamp_s * 1e9))
+        stamp = int(round(res.odom_stamp_s * 1e9))  # the node's float round trip
         wz = R.cmd_vel_turn_rate(out.course_rad, odom.yaw_rad, out.turn_rate_radps,
                                  params.heading_gain_per_s, params.guidance.max_turn_rate_radps)
         log_ns = tick_ns + 300_000
@@ -332,6 +336,18 @@ def test_compare_passes_on_a_node_like_recording_and_a_perturbed_parameter_fails
     # --method overrides the file: a different method fails too.
     rc, out, _ = _run(capsys, bag, '--params', good, '--method', 'geometric', '--compare')
     assert rc == R.EXIT_COMPARE_FAILED
+
+
+def test_compare_on_wall_clock_stamps_of_a_vehicle(tmp_path):
+    """Epoch stamps (~1.7e9 s): float seconds in the node lose nanoseconds, alignment holds."""
+    params = SessionParams()
+    bag = _write(tmp_path / 'rec', _node_like_recording(params, duration_s=8.0,
+                                                        t0_ns=1_765_432_101_234_567_891))
+    with B.BagReader(bag) as reader:
+        cmp = R.compare(reader, params)
+        result = R.replay(reader, params)
+    assert cmp.passed and cmp.matched == cmp.recorded > 70 and cmp.unmatched == 0
+    assert len(result.steps) > 70 and result.states == {'ok': result.ticks}
 
 
 def test_compare_without_recorded_outputs_is_an_error(tmp_path, capsys):

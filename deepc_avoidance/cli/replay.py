@@ -580,7 +580,7 @@ def _deviations(session: GuidanceSession, res: Any, rec: _Recorded, stamps: '_Od
     odom = session.odom
     if res.output is None or odom is None or res.odom_stamp_s is None:
         return None
-    if stamps.exact(res.odom_stamp_s) != rec.odom_stamp_ns:
+    if abs(stamps.exact(res.odom_stamp_s) - rec.odom_stamp_ns) > 1000:  # node: float seconds
         return None
     out = res.output
     g = params.guidance
