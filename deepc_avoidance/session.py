@@ -280,9 +280,18 @@ class GuidanceSession:
 
     # -- plain values -----------------------------------------------------------------------
 
+    def _bad_values(self, values: Tuple[float, ...], now_s: float) -> bool:
+        """Return True (and count ``'nan'``) if a plain input value is not finite."""
+        if all(math.isfinite(v) for v in values):
+            return False
+        self.reject('nan', now_s)
+        return True
+
     def push_odom(self, sample: OdomSample, now_s: float) -> bool:
         """Take an odometry sample; return False if it was rejected (and counted)."""
-        if not self._clock_ok(now_s) or self._future(sample.stamp_s, now_s):
+        if not self._clock_ok(now_s) or self._bad_values(
+                (sample.stamp_s, sample.x_m, sample.y_m, sample.yaw_rad, sample.vx_mps,
+                 sample.vy_mps), now_s) or self._future(sample.stamp_s, now_s):
             return False
         if self.odom is not None and sample.stamp_s < self.odom.stamp_s:
             fresh = now_s - sample.stamp_s <= self.params.odom_timeout_s
@@ -307,7 +316,13 @@ class GuidanceSession:
         good: List[MarkerUpdate] = []
         reasons: List[str] = []
         for update in updates:
-            if self._future(update.stamp_s, now_s):
+            if self._bad_values((update.stamp_s, update.x_m, update.y_m, update.yaw_rad,
+                                 update.a_m, update.b_m, update.lifetime_s), now_s):
+                reasons.append('nan')
+            elif update.action == 'add' and not (0.0 < update.a_m and 0.0 < update.b_m):
+                reasons.append('bad_size')
+                self.reject('bad_size', now_s)
+            elif self._future(update.stamp_s, now_s):
                 reasons.append('stamp_in_future')
             elif update.action == 'add' and 0.0 < update.stamp_s < (
                     now_s - self.params.obstacle_memory_s):
@@ -322,14 +337,18 @@ class GuidanceSession:
 
     def push_current(self, sample: CurrentSample, now_s: float) -> bool:
         """Take a sea-current estimate; return False if it was rejected (and counted)."""
-        if not self._clock_ok(now_s) or self._future(sample.stamp_s, now_s):
+        if not self._clock_ok(now_s) or self._bad_values(
+                (sample.stamp_s, sample.vx_mps, sample.vy_mps), now_s) or self._future(
+                sample.stamp_s, now_s):
             return False
         self.current = sample
         return True
 
     def push_goal(self, sample: GoalSample, now_s: float) -> bool:
         """Take a goal; a goal that differs from the current one restarts guidance."""
-        if not self._clock_ok(now_s) or self._future(sample.stamp_s, now_s):
+        if not self._clock_ok(now_s) or self._bad_values(
+                (sample.stamp_s, sample.x_m, sample.y_m), now_s) or self._future(
+                sample.stamp_s, now_s):
             return False
         if self.goal is None or math.hypot(sample.x_m - self.goal.x_m,
                                            sample.y_m - self.goal.y_m) > NEW_GOAL_EPS_M:

@@ -3,7 +3,7 @@
 import math
 import random
 
-from deepc_avoidance.adapters import GoalSample, MarkerUpdate, OdomSample
+from deepc_avoidance.adapters import CurrentSample, GoalSample, MarkerUpdate, OdomSample
 from deepc_avoidance.guidance import Guidance
 from deepc_avoidance.session import (cmd_vel_turn_rate, ERROR, GuidanceSession, OK,
                                      RECENT_REJECTION_S, SessionParams, WARN)
@@ -158,6 +158,19 @@ def test_stamps_in_the_future_and_far_past_are_rejected():
     assert s.rejected['stamp_in_future'] == 3
     assert s.rejected['stamp_too_old'] == 1
     assert s.tick(200.0).state == 'no_odom'
+
+
+def test_non_finite_plain_values_are_rejected_too():
+    s = make()
+    nan = math.nan
+    assert not s.push_odom(OdomSample(1.0, nan, 0.0, 0.0, 2.0, 0.0), 1.0)
+    assert not s.push_goal(GoalSample(1.0, 10.0, math.inf), 1.0)
+    assert not s.push_current(CurrentSample(1.0, nan, 0.0), 1.0)
+    assert s.push_markers([MarkerUpdate('s/1', 'add', 1.0, 'world', 5.0, nan, 0.0, 1.0, 1.0),
+                           MarkerUpdate('s/2', 'add', 1.0, 'world', 5.0, 0.0, 0.0, 0.0, 1.0),
+                           rock(1.0)], 1.0) == ['nan', 'bad_size']
+    assert s.rejected == {'nan': 4, 'bad_size': 1}
+    assert [o.key for o in s.tracker.obstacles(1.0)] == ['s/1'] and s.odom is None
 
 
 def test_message_rejections_are_counted_by_reason_in_diagnostics():
