@@ -42,8 +42,13 @@ ROLE_SUFFIX_TYPE: Dict[str, Tuple[str, str]] = {
     'turn_rate': ('guidance/turn_rate', 'std_msgs/msg/Float64'),
     'gradient': ('guidance/gradient', 'geometry_msgs/msg/Vector3Stamped'),
     'cmd_vel': ('guidance/cmd_vel', 'geometry_msgs/msg/TwistStamped'),
+    'truth': ('sim/truth', 'visualization_msgs/msg/MarkerArray'),
 }
-"""Contract role -> (topic suffix, message type) of INTERFACE.md."""
+"""Role -> (topic suffix, message type): the contract topics of INTERFACE.md, and sim_vehicle's
+ground truth ``sim/truth`` (the true obstacles, in bags recorded by closed_loop)."""
+
+OPTIONAL_ROLES = ('truth',)
+"""Roles outside the contract: used when found unambiguously with the right type, else ignored."""
 
 INPUT_ROLES = ('odom', 'obstacles', 'current', 'goal')
 """Roles of the guidance inputs."""
@@ -196,6 +201,9 @@ def resolve_topics(available: Mapping[str, str], overrides: Optional[Mapping[str
             if len(candidates) > 1 and odom_ns is not None:
                 same_ns = [t for t in candidates if namespace_of(t, suffix) == odom_ns]
                 candidates = same_ns or candidates
+            if role in OPTIONAL_ROLES and (len(candidates) > 1 or (
+                    candidates and available[candidates[0]] != msgtype)):
+                continue  # not part of the contract: ignored when unclear
             if len(candidates) > 1:
                 raise TopicError(
                     f'several {role} topics ({", ".join(candidates)}): name one with '

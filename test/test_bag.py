@@ -137,6 +137,15 @@ def test_suffix_matching_uses_whole_name_components():
     assert B.namespace_of('/odom', 'odom') == ''
 
 
+def test_ground_truth_is_optional_and_ignored_when_unclear():
+    base = {'/odom': ODOM}
+    marker_array = 'visualization_msgs/msg/MarkerArray'
+    assert B.resolve_topics({**base, '/sim/truth': marker_array})['truth'] == '/sim/truth'
+    assert 'truth' not in B.resolve_topics({**base, '/sim/truth': 'std_msgs/msg/Float64'})
+    assert 'truth' not in B.resolve_topics({**base, '/a/sim/truth': marker_array,
+                                            '/b/sim/truth': marker_array})
+
+
 def test_missing_path_and_non_bag_directory(tmp_path):
     with pytest.raises(B.BagNotFoundError, match='no such file or directory'):
         B.BagReader(tmp_path / 'nope')

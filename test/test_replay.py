@@ -219,6 +219,25 @@ def test_replayed_topics_follow_the_namespace_of_the_odometry(tmp_path, capsys):
         '/auv7/guidance/cmd_vel'}
 
 
+def test_min_clearance_to_the_moving_ground_truth(tmp_path):
+    """sim/truth at 1 Hz: a circle r = 5 m moving north at 1 m/s; the vehicle runs east, 2 m/s."""
+    records = _straight_run(goal=(300.0, 0.0), n=1200)
+    for k in range(60):
+        t_ns = k * 1000 * MS
+        records.append(('/sim/truth', B.marker_array_msg(
+            t_ns, 'map', [{'id': 1, 'x': 100.0, 'y': -20.0 + 1.0 * k, 'radius': 5.0}],
+            ns='truth'), t_ns + 500))
+    bag = _write(tmp_path / 'truth', records)
+    with B.BagReader(bag) as reader:
+        assert reader.topics['truth'] == '/sim/truth'
+        result = R.replay(reader, SessionParams())
+    doc = R.summary(result, SessionParams(), str(bag))
+    expected = min(math.hypot(s.x_m - 100.0, 20.0 - s.odom_stamp_ns * 1e-9) - 5.0
+                   for s in result.steps if s.odom_stamp_ns >= 1000 * MS)
+    assert doc['min_clearance_truth'] == pytest.approx(expected, abs=1e-9)
+    assert doc['min_clearance'] is None  # the sonar saw nothing: no obstacle as seen
+
+
 def test_summary_and_plot(tmp_path, capsys):
     records = _straight_run(goal=(300.0, 0.0), y0_m=2.0, n=600,
                             obstacles=[{'id': 1, 'x': 40.0, 'y': 0.0, 'radius': 10.0}])
@@ -235,6 +254,7 @@ def test_summary_and_plot(tmp_path, capsys):
     # ticks sample x every 0.2 m, so at worst hypot(0.1, 2) - 10).
     assert -8.0 <= doc['min_clearance'] <= math.hypot(0.1, 2.0) - 10.0 + 1e-12
     assert 0.0 < doc['max_abs_turn_rate'] <= 0.1
+    assert doc['min_clearance_truth'] is None  # no sim/truth in this bag
     assert (tmp_path / 'p.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 

@@ -191,6 +191,8 @@ class ReplayStep:
     :ivar output: the guidance output.
     :ivar cmd_wz_radps: ``guidance/cmd_vel`` angular.z [rad/s].
     :ivar clearance_m: smallest distance to a tracked obstacle boundary [m] (None: none seen).
+    :ivar truth_clearance_m: smallest distance to a true obstacle boundary (``sim/truth``) [m]
+        (None: no ground truth in the bag).
     """
 
     t_ns: int
@@ -201,6 +203,7 @@ class ReplayStep:
     output: GuidanceOutput
     cmd_wz_radps: float
     clearance_m: Optional[float]
+    truth_clearance_m: Optional[float] = None
 
 
 @dataclass
@@ -254,6 +257,52 @@ def _stamp_of(message: BagMessage) -> int:
     if message.role == 'odom':
         return stamp  # odometry stamped 0 is the start of sim time, not 'unstamped'
     return stamp if stamp > 0 else message.log_time_ns
+
+
+class _Truth:
+    """
+    The true obstacles of ``sim/truth`` (1 Hz), extrapolated to any time from their last two.
+
+    Only for the summary: the guidance never sees them.
+    """
+
+    def __init__(self) -> None:
+        self.tracks: Dict[str, List[Tuple[float, float, float, float, float, float]]] = {}
+
+    def update(self, msg: Any, now_s: float) -> None:
+        """Take one MarkerArray of true obstacles (ADD markers of type SPHERE/CYLINDER)."""
+        from deepc_avoidance.adapters import yaw_from_quaternion
+        for marker in getattr(msg, 'markers', ()):
+            try:
+                if int(marker.type) not in (2, 3) or int(marker.action) != 0:
+                    continue
+                stamp = stamp_ns(marker.header.stamp) * 1e-9 or now_s
+                values = (stamp, float(marker.pose.position.x), float(marker.pose.position.y),
+                          0.5 * float(marker.scale.x), 0.5 * float(marker.scale.y),
+                          yaw_from_quaternion(marker.pose.orientation))
+            except Exception:  # noqa: B902 - a bad truth marker only loses a summary value
+                continue
+            if all(math.isfinite(v) for v in values) and values[3] > 0.0 and values[4] > 0.0:
+                track = self.tracks.setdefault(f'{marker.ns}/{marker.id}', [])
+                track[:] = (track + [values])[-2:]
+
+    def clearance(self, x_m: float, y_m: float, t_s: float) -> Optional[float]:
+        """Return the smallest signed distance to the true obstacles at ``t_s`` [m]."""
+        from deepc_avoidance.sim.collision import obstacle_signed_distance
+        best: Optional[float] = None
+        for key, track in self.tracks.items():
+            t1, x1, y1, a, b, yaw = track[-1]
+            vx = vy = 0.0
+            if len(track) == 2 and track[1][0] > track[0][0]:
+                dt = track[1][0] - track[0][0]
+                vx, vy = (x1 - track[0][1]) / dt, (y1 - track[0][2]) / dt
+            dt = max(0.0, t_s - t1)
+            ob = Obstacle(key, x1 + vx * dt, y1 + vy * dt, max(a, b), min(a, b),
+                          yaw if a >= b else yaw + 0.5 * math.pi)
+            d = obstacle_signed_distance(ob, x_m, y_m)
+            if math.isfinite(d) and (best is None or d < best):
+                best = d
+        return best
 
 
 def _feed(session: GuidanceSession, message: BagMessage, now_s: Optional[float] = None) -> bool:
@@ -322,6 +371,7 @@ def replay(reader: BagReader, params: SessionParams, *, writer: Optional[BagWrit
     snap_ns = max(period_ns, int(round(snapshot_period_s * 1e9)))
     topics = _OutputTopics(reader.topics['odom']).names
     stamps = _OdomStamps()
+    truth = _Truth()
     g = params.guidance
     next_tick: Optional[int] = None
     next_snap: Optional[int] = None
@@ -341,8 +391,10 @@ def replay(reader: BagReader, params: SessionParams, *, writer: Optional[BagWrit
         odom_ns = stamps.exact(res.odom_stamp_s)
         wz = cmd_vel_turn_rate(out.course_rad, odom.yaw_rad, out.turn_rate_radps,
                                params.heading_gain_per_s, g.max_turn_rate_radps)
-        result.steps.append(ReplayStep(t_ns, odom_ns, odom.x_m, odom.y_m, odom.yaw_rad, out, wz,
-                                       _clearance(session.obstacles, odom.x_m, odom.y_m)))
+        result.steps.append(ReplayStep(
+            t_ns, odom_ns, odom.x_m, odom.y_m, odom.yaw_rad, out, wz,
+            _clearance(session.obstacles, odom.x_m, odom.y_m),
+            truth.clearance(odom.x_m, odom.y_m, odom_ns * 1e-9) if truth.tracks else None))
         if writer is not None:
             writer.write(topics['course'], float64_msg(out.course_rad), t_ns)
             writer.write(topics['turn_rate'], float64_msg(out.turn_rate_radps), t_ns)
@@ -353,8 +405,11 @@ def replay(reader: BagReader, params: SessionParams, *, writer: Optional[BagWrit
 
     roles = [r for r in INPUT_ROLES if r in reader.topics]
     with _progress(reader.message_count(roles), progress, 'replay') as bar:
-        for message in reader.messages(roles):
+        for message in reader.messages(roles + (['truth'] if 'truth' in reader.topics else [])):
             t_ns = message.log_time_ns
+            if message.role == 'truth':
+                truth.update(message.msg, t_ns * 1e-9)
+                continue
             if next_tick is None:
                 result.start_ns = t_ns
                 next_tick = t_ns
@@ -744,15 +799,18 @@ def summary(result: ReplayResult, params: SessionParams, bag_path: str,
     Build the ``--summary`` JSON object of a replay.
 
     Keys: ``bag, method, rate_hz, duration_s, ticks, setpoints, states, min_clearance,
-    max_abs_turn_rate, mean_abs_turn_rate, sector_occupancy, time_inside_safety_zone_s,
-    time_goal_in_zone_s, path_length, distance_to_goal_end_m, rejected, wall_time_s,
-    speed_x``. ``min_clearance`` is to the obstacles as the guidance saw them (tracked sonar
-    obstacles, physical boundaries) [m]; times are bag (simulated) seconds.
+    min_clearance_truth, max_abs_turn_rate, mean_abs_turn_rate, sector_occupancy,
+    time_inside_safety_zone_s, time_goal_in_zone_s, path_length, distance_to_goal_end_m,
+    rejected, wall_time_s, speed_x``. ``min_clearance`` is to the obstacles as the guidance
+    saw them (tracked sonar obstacles, physical boundaries) [m]; ``min_clearance_truth`` to the
+    true obstacles of ``sim/truth`` (closed_loop bags; None without), both at the setpoint
+    ticks; times are bag (simulated) seconds.
     """
     steps = result.steps
     period_s = 1.0 / params.rate_hz
     rates = [abs(s.output.turn_rate_radps) for s in steps]
     clearances = [s.clearance_m for s in steps if s.clearance_m is not None]
+    truths = [s.truth_clearance_m for s in steps if s.truth_clearance_m is not None]
     sectors = Counter(s.output.sector for s in steps)
     path_m = 0.0
     for (_, x0, y0), (_, x1, y1) in zip(result.path, result.path[1:]):
@@ -767,6 +825,7 @@ def summary(result: ReplayResult, params: SessionParams, bag_path: str,
         'setpoints': len(steps),
         'states': dict(sorted(result.states.items())),
         'min_clearance': _finite(min(clearances)) if clearances else None,
+        'min_clearance_truth': _finite(min(truths)) if truths else None,
         'max_abs_turn_rate': _finite(max(rates)) if rates else None,
         'mean_abs_turn_rate': _finite(sum(rates) / len(rates)) if rates else None,
         'sector_occupancy': {str(k): (sectors.get(k, 0) / len(steps) if steps else 0.0)
