@@ -473,14 +473,15 @@ class TestGuidanceNode:
         ]
         publishers = {'odom': h.pub_odom, 'obstacles': h.pub_obstacles,
                       'current': h.pub_current, 'goal': h.pub_goal}
-        for topic, msg, _ in bad_inputs:
+        for topic, msg, reason in bad_inputs:
             publishers[topic].publish(msg)
-            h.spin(0.05, odom=pose)
+            # Each bad input is followed by a correct answer to the good odometry: the
+            # tangent to the good rock, finite everywhere.
+            course, turn_rate, gradient, cmd_vel = h.settle(pose, duration_s=0.15, count=2)
             assert h.proc.poll() is None, h.output()
-        course, turn_rate, gradient, cmd_vel = h.settle(pose, duration_s=0.6)
-        assert course is not None, h.diagnostics()
-        assert all_finite(course, turn_rate, gradient, cmd_vel)
-        assert course.data == pytest.approx(expected, abs=1e-6)   # the good rock still guides
+            assert course is not None, (reason, h.diagnostics())
+            assert all_finite(course, turn_rate, gradient, cmd_vel), reason
+            assert course.data == pytest.approx(expected, abs=1e-6), reason
         _, _, values = h.diagnostics()
         for _, _, reason in bad_inputs:
             if reason is not None:
