@@ -5,6 +5,7 @@ import random
 
 from deepc_avoidance.adapters import MarkerUpdate, OdomSample
 from deepc_avoidance.tracking import ObstacleTracker
+from hypothesis import given, settings, strategies as st
 import pytest
 
 
@@ -189,3 +190,22 @@ def test_clear_forgets_obstacles_and_odometry():
     assert tracker.obstacles(1.0) == ()
     assert tracker.pose_at(1.0) is None
     assert len(tracker) == 0
+
+
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(st.lists(st.tuples(st.sampled_from(['add', 'add', 'add', 'delete', 'deleteall']),
+                          st.integers(0, 3), st.floats(-1e3, 1e3), st.floats(-1e3, 1e3),
+                          st.floats(0.0, 3.0), st.sampled_from(['world', 'body'])),
+                max_size=30))
+def test_any_update_sequence_keeps_obstacles_finite_and_speeds_capped(events):
+    tracker = ObstacleTracker(max_obstacle_speed_mps=15.0)
+    now = 0.0
+    for action, ident, x, y, dt, frame in events:
+        now += dt
+        tracker.push_odom(OdomSample(now, 0.1 * now, 0.0, 0.3, 0.1, 0.0))
+        update = MarkerUpdate(f's/{ident}', action, now, frame, x, y, 0.2, 4.0, 2.0, 0.0)
+        tracker.apply([update], now)
+        for o in tracker.obstacles(now):
+            values = (o.x_m, o.y_m, o.yaw_rad, o.a_m, o.b_m, o.vx_mps, o.vy_mps)
+            assert all(math.isfinite(v) for v in values)
+            assert math.hypot(o.vx_mps, o.vy_mps) <= 15.0 + 1e-9
