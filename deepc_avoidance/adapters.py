@@ -271,8 +271,7 @@ def odom_from_msg(msg: Any, world_frame: str = 'map',
     yaw = yaw_from_quaternion(pose.orientation)
     u = finite(twist.linear.x, 'twist.linear.x')   # surge, body frame [m/s]
     v = finite(twist.linear.y, 'twist.linear.y')   # sway, body frame [m/s]
-    for name in ('z',):
-        finite(getattr(twist.linear, name), f'twist.linear.{name}')
+    finite(twist.linear.z, 'twist.linear.z')
     for name in ('x', 'y', 'z'):
         finite(getattr(twist.angular, name), f'twist.angular.{name}')
     if math.hypot(u, v) > MAX_SPEED_MPS:
