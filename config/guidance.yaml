@@ -26,8 +26,8 @@
     # --- core knobs (GuidanceParams) ------------------------------------------------------
     design_turn_rate: 0.1         # [rad/s] geometric zones get a boundary curvature radius
                                   #   >= cruise_speed / min(design_turn_rate, max_turn_rate)
-    ring_width: 5.8               # [m] blending ring: R .. R + w (geometric_2005, eq. 5),
-                                  #   R - w .. R (geometric)
+    ring_width: 5.8               # [m] R_slid - R: ring outside the zone (geometric_2005, eq. 5)
+    inner_ring: 11.6              # [m] ring inside the zone, R - w .. R (geometric)
     d_line_max: 10.0              # [m] half width of the switching band between zones (eq. 16)
     side_hysteresis: 5.8          # [m] beyond the symmetry axis before the passing side flips
     polygon_vertices: 16          # [-] circumscribing polygon per zone for merging (eqs. 18-19),

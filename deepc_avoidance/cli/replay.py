@@ -58,6 +58,7 @@ NODE_PARAMETERS: Dict[str, Tuple[str, str, type]] = {
     'max_turn_rate': ('g', 'max_turn_rate_radps', float),
     'design_turn_rate': ('g', 'design_turn_rate_radps', float),
     'ring_width': ('g', 'ring_width_m', float),
+    'inner_ring': ('g', 'inner_ring_m', float),
     'd_line_max': ('g', 'd_line_max_m', float),
     'side_hysteresis': ('g', 'side_hysteresis_m', float),
     'polygon_vertices': ('g', 'polygon_vertices', int),

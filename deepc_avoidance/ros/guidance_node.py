@@ -54,8 +54,10 @@ PARAMETERS: Dict[str, Tuple[Any, str, str, Optional[Tuple[float, float]]]] = {
     'design_turn_rate': (0.1, 'turn rate the geometric zones are shaped for: boundary curvature '
                          'radius >= cruise_speed / min(design_turn_rate, max_turn_rate)',
                          'rad/s', (0.001, 5.0)),
-    'ring_width': (5.8, 'width of the blending ring (outside the zone for geometric_2005, '
-                   'inside for geometric)', 'm', (0.0, 1000.0)),
+    'ring_width': (5.8, 'R_slid - R: blending ring outside the zone of geometric_2005 (eq. 5); '
+                   '0 = no ring', 'm', (0.0, 1000.0)),
+    'inner_ring': (11.6, 'width of the blending ring of geometric, inside the zone from R - w '
+                   'to R', 'm', (0.0, 1000.0)),
     'd_line_max': (10.0, 'half width of the switching band between two zones (eq. 16)', 'm',
                    (0.0, 1000.0)),
     'side_hysteresis': (5.8, 'lateral distance beyond the symmetry axis before the passing side '
@@ -119,6 +121,7 @@ def session_params(values: Dict[str, Any]) -> SessionParams:
         max_turn_rate_radps=float(values['max_turn_rate']),
         design_turn_rate_radps=float(values['design_turn_rate']),
         ring_width_m=float(values['ring_width']),
+        inner_ring_m=float(values['inner_ring']),
         d_line_max_m=float(values['d_line_max']),
         side_hysteresis_m=float(values['side_hysteresis']),
         polygon_vertices=int(values['polygon_vertices']),
@@ -345,17 +348,22 @@ class GuidanceNode(Node):
         # Zones are redrawn only when they change (or every ZONES_REDRAW_S for late joiners);
         # otherwise only the arrow and the goal are replaced.
         if ((zones is not self._drawn_zones and zones != self._drawn_zones)
-                or self._drawn_key != (p.guidance.method, p.guidance.ring_width_m)
+                or self._drawn_key != (p.guidance.method, self._ring_m(p.guidance))
                 or self._zones_drawn_s is None
                 or not 0.0 <= now_s - self._zones_drawn_s < ZONES_REDRAW_S):
             self._drawn_zones = zones
-            self._drawn_key = (p.guidance.method, p.guidance.ring_width_m)
+            self._drawn_key = (p.guidance.method, self._ring_m(p.guidance))
             self._zones_drawn_s = now_s
             self.pub_markers.publish(messages.zone_markers(
-                zones, method=p.guidance.method, ring_width_m=p.guidance.ring_width_m,
+                zones, method=p.guidance.method, ring_width_m=self._ring_m(p.guidance),
                 **common))
         else:
             self.pub_markers.publish(messages.vehicle_markers(**common))
+
+    @staticmethod
+    def _ring_m(g: GuidanceParams) -> float:
+        """Return the width [m] of the method's blending ring (inner for geometric)."""
+        return g.inner_ring_m if g.method == 'geometric' else g.ring_width_m
 
     def _log_state(self, state: str) -> None:
         logger = self.get_logger()
