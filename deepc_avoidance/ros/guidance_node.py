@@ -168,6 +168,7 @@ class GuidanceNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
 
+        self._logged_goal = None
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(Odometry, 'odom', self._on_odom, qos_profile_sensor_data)
         self.create_subscription(MarkerArray, 'obstacles', self._on_obstacles,
@@ -294,10 +295,10 @@ class GuidanceNode(Node):
             return
         accepted = self.session.on_goal(msg, self._now_s())
         self._after_input('goal_pose')
-        if accepted and self.session.goal is not None:
-            self.get_logger().info(
-                f'goal ({self.session.goal.x_m:.1f}, {self.session.goal.y_m:.1f})',
-                throttle_duration_sec=2.0)
+        goal = self.session.goal
+        if accepted and goal is not None and (goal.x_m, goal.y_m) != self._logged_goal:
+            self._logged_goal = (goal.x_m, goal.y_m)    # a re-published goal is not news
+            self.get_logger().info(f'goal ({goal.x_m:.1f}, {goal.y_m:.1f})')
 
     # -- the fixed-rate step ----------------------------------------------------------------
 
