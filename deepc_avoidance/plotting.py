@@ -18,8 +18,6 @@ Example::
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from typing import Mapping, Optional, Sequence, Tuple
 
 import matplotlib
@@ -28,20 +26,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402, I100
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Ellipse  # noqa: E402
 
-from deepc_avoidance.types import Obstacle, SafetyZone  # noqa: E402, I100, I202
+from deepc_avoidance.atomic import write_atomic  # noqa: E402, I100, I202
+from deepc_avoidance.types import Obstacle, SafetyZone  # noqa: E402
 
 Series = Tuple[Sequence[float], Sequence[float]]
 """Two equally long sequences: (x, y) of a path, or (t, r) of a turn-rate series."""
 
 _COLOURS = ('tab:blue', 'tab:red', 'tab:green', 'tab:purple', 'tab:orange', 'tab:brown',
             'tab:pink', 'tab:olive', 'tab:cyan')
-
-
-def _umask() -> int:
-    """Return the process umask (mkstemp creates 0600 files; outputs get the usual mode)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def _finite_pairs(a: Sequence[float], b: Sequence[float]) -> Tuple[list, list]:
@@ -53,22 +45,10 @@ def _finite_pairs(a: Sequence[float], b: Sequence[float]) -> Tuple[list, list]:
     return xs, ys
 
 
-def _save(fig: Figure, out_path: str, dpi: int) -> str:
-    """Render to a temporary file next to out_path, then rename (atomic)."""
-    directory = os.path.dirname(os.path.abspath(out_path))
-    os.makedirs(directory, exist_ok=True)
+def save_figure(fig: Figure, out_path: str, dpi: int = 110) -> str:
+    """Render a figure to a PNG next to out_path, then rename it into place (atomic)."""
     FigureCanvasAgg(fig)
-    fd, tmp = tempfile.mkstemp(prefix='.plot-', suffix='.png', dir=directory)
-    try:
-        with os.fdopen(fd, 'wb') as f:
-            fig.savefig(f, format='png', dpi=dpi)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, out_path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return out_path
+    return write_atomic(out_path, lambda f: fig.savefig(f, format='png', dpi=dpi), binary=True)
 
 
 def _ellipse(cx: float, cy: float, a: float, b: float, yaw: float, **style) -> Ellipse:
@@ -156,7 +136,7 @@ def plot_paths(out_path: str, paths: Mapping[str, Series], *, scenario=None,
         ax.set_title(title or f'{scenario.name}: paths (grey: obstacles, dashed: safety zones)')
     ax.legend(loc='best', fontsize=8)
     fig.tight_layout()
-    return _save(fig, out_path, dpi)
+    return save_figure(fig, out_path, dpi)
 
 
 def plot_turn_rates(out_path: str, series: Mapping[str, Series], *,
@@ -191,4 +171,4 @@ def plot_turn_rates(out_path: str, series: Mapping[str, Series], *,
     if series or max_turn_rate_radps is not None:
         ax.legend(loc='best', fontsize=8)
     fig.tight_layout()
-    return _save(fig, out_path, dpi)
+    return save_figure(fig, out_path, dpi)

@@ -34,6 +34,7 @@ import tempfile
 import time
 from typing import Any, Dict, List, Optional
 
+from deepc_avoidance.atomic import write_json_atomic
 from deepc_avoidance.sim.metrics import format_row
 from deepc_avoidance.sim.scenario import load_scenario, Scenario, ScenarioError
 from deepc_avoidance.types import METHODS
@@ -49,13 +50,6 @@ GUIDANCE_START_TIMEOUT_S = 60.0
 
 class ClosedLoopError(Exception):
     """The closed loop failed (one-line message)."""
-
-
-def _umask() -> int:
-    """Return the process umask (mkstemp creates 0600 files; outputs get the usual mode)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 def _one_line(text: object) -> str:
@@ -171,22 +165,6 @@ def _stop(proc: Optional[subprocess.Popen], timeout_s: float = 5.0) -> None:
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait(timeout=timeout_s)
-
-
-def _write_json_atomic(path: str, data: Any) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix='.summary-', suffix='.json', dir=directory)
-    try:
-        with os.fdopen(fd, 'w', encoding='utf-8') as f:
-            json.dump(data, f, indent=2, allow_nan=False)
-            f.write('\n')
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def picture_paths(summary_path: str) -> Dict[str, str]:
@@ -327,7 +305,7 @@ def run(args: argparse.Namespace) -> int:
             plot_turn_rates(pics['turn_rate'], {args.method: turn_rate},
                             max_turn_rate_radps=scenario.vehicle.max_turn_rate,
                             title=f'{scenario.name}: turn-rate setpoint ({args.method})')
-            _write_json_atomic(summary_path, row)
+            write_json_atomic(summary_path, row)
         ok = True
     except OSError as exc:
         raise ClosedLoopError(f'cannot write output: {_one_line(exc)}') from None

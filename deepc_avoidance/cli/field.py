@@ -17,12 +17,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
-import tempfile
 from typing import List, Optional, Sequence
 
 from deepc_avoidance.guidance import Guidance
+from deepc_avoidance.plotting import save_figure
 from deepc_avoidance.sim.scenario import load_scenario, Scenario, ScenarioError
 from deepc_avoidance.types import GuidanceParams, METHODS
 
@@ -105,22 +104,7 @@ def draw(scenario: Scenario, methods: Sequence[str], out_path: str, grid: int = 
     axes[0].set_ylabel('y (north) [m]')
     axes[0].legend(loc='lower left', fontsize=8)
     fig.suptitle(f'{scenario.name}: gradient lines (zones solid, rings dashed, merged red)')
-    return _save_png(fig, out_path)
-
-
-def _save_png(fig: Figure, out_path: str) -> str:
-    """Write the figure to a temporary file beside out_path, then rename it into place."""
-    directory = os.path.dirname(os.path.abspath(out_path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix='.field-', suffix='.png', dir=directory)
-    try:
-        with os.fdopen(fd, 'wb') as f:
-            fig.savefig(f, format='png', dpi=110)
-        os.replace(tmp, out_path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return out_path
+    return save_figure(fig, out_path, dpi=110)
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -33,11 +33,9 @@ the number of turn-rate setpoints received.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
-import tempfile
 import time
 from typing import Any, Dict, List, Optional
 
@@ -58,6 +56,7 @@ from std_msgs.msg import Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .messages import time_from_s
+from ..atomic import write_json_atomic
 from ..sim.metrics import format_row, result_row
 from ..sim.runner import vehicle_params
 from ..sim.scenario import load_scenario, ScenarioError
@@ -102,13 +101,6 @@ class ConfigError(Exception):
     """Invalid start parameters or scenario (one-line message)."""
 
 
-def _umask() -> int:
-    """Return the process umask (mkstemp creates 0600 files; outputs get the usual mode)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def _descriptor(name: str, default: Any, description: str, unit: str,
                 bounds: Optional[tuple]) -> ParameterDescriptor:
     text = f'{description} [{unit}]' if unit else description
@@ -145,23 +137,6 @@ def _marker(fields: Dict[str, Any]) -> Marker:
     m.color.r, m.color.g, m.color.b, m.color.a = (float(v) for v in c)
     m.lifetime = _duration(fields['lifetime_s'])
     return m
-
-
-def write_json_atomic(path: str, data: Any) -> None:
-    """Write JSON to a temporary file next to ``path`` and rename it (never half-written)."""
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix='.summary-', suffix='.json', dir=directory)
-    try:
-        with os.fdopen(fd, 'w', encoding='utf-8') as f:
-            json.dump(data, f, indent=2, allow_nan=False)
-            f.write('\n')
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 class SimVehicleNode(Node):
