@@ -16,8 +16,7 @@ from typing import Any, Dict, List, Optional, Tuple
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
@@ -28,7 +27,7 @@ from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
-from . import messages
+from . import messages, node_params
 from ..session import GuidanceSession, SessionParams
 from ..types import GuidanceParams, METHODS
 
@@ -87,30 +86,6 @@ class ConfigError(Exception):
     """A parameter set the node cannot start with (one-line message)."""
 
 
-def _descriptor(name: str, default: Any, description: str, unit: str,
-                bounds: Optional[Tuple[float, float]]) -> ParameterDescriptor:
-    text = f'{description} [{unit}]' if unit else description
-    descriptor = ParameterDescriptor(name=name, description=text)
-    if isinstance(default, bool):
-        descriptor.type = ParameterType.PARAMETER_BOOL
-    elif isinstance(default, int):
-        descriptor.type = ParameterType.PARAMETER_INTEGER
-        if bounds is not None:
-            step = 4 if name == 'polygon_vertices' else 1
-            descriptor.integer_range = [IntegerRange(from_value=int(bounds[0]),
-                                                     to_value=int(bounds[1]), step=step)]
-    elif isinstance(default, float):
-        descriptor.type = ParameterType.PARAMETER_DOUBLE
-        if bounds is not None:
-            descriptor.floating_point_range = [FloatingPointRange(
-                from_value=float(bounds[0]), to_value=float(bounds[1]), step=0.0)]
-    else:
-        descriptor.type = ParameterType.PARAMETER_STRING
-        if name == 'method':
-            descriptor.additional_constraints = 'one of: ' + ', '.join(METHODS)
-    return descriptor
-
-
 def session_params(values: Dict[str, Any]) -> SessionParams:
     """Build the session parameters from the node's parameter values (by name)."""
     guidance = GuidanceParams(
@@ -155,7 +130,10 @@ class GuidanceNode(Node):
         for name, (default, description, unit, bounds) in PARAMETERS.items():
             try:
                 self.declare_parameter(name, default,
-                                       _descriptor(name, default, description, unit, bounds))
+                                       node_params.descriptor(
+                                           name, default, description, unit, bounds,
+                                           int_step=4 if name == 'polygon_vertices' else 1,
+                                           choices=METHODS if name == 'method' else ()))
             except (InvalidParameterTypeException, InvalidParameterValueException,
                     ParameterException) as exc:
                 raise ConfigError(f'parameter {name}: {_one_line(exc)}') from None
@@ -396,22 +374,10 @@ parameters (ROS parameters, --ros-args -p NAME:=VALUE):
 """
 
 
-def usage() -> str:
-    """Return the --help text: the usage line and every parameter with default and unit."""
-    lines = [USAGE]
-    for name, (default, description, unit, bounds) in PARAMETERS.items():
-        limits = f' [{bounds[0]:g} .. {bounds[1]:g}]' if bounds else ''
-        unit_text = f' {unit}' if unit else ''
-        lines.append(f'  {name} (default {default!r}{unit_text}){limits}: {description}')
-    return '\n'.join(lines)
-
-
 def main(args: Optional[List[str]] = None) -> int:
     """Run guidance_node until shutdown; return the exit code."""
-    argv = list(sys.argv if args is None else args)
-    user_args = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
-    if '-h' in user_args or '--help' in user_args:
-        print(usage())
+    if node_params.wants_help(list(sys.argv if args is None else args)):
+        print(node_params.usage(USAGE, PARAMETERS))
         return 0
     rclpy.init(args=args)
     node: Optional[GuidanceNode] = None

@@ -43,8 +43,7 @@ from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
@@ -55,6 +54,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
+from . import node_params
 from .messages import time_from_s
 from ..atomic import write_json_atomic
 from ..sim.metrics import format_row, result_row
@@ -101,19 +101,6 @@ class ConfigError(Exception):
     """Invalid start parameters or scenario (one-line message)."""
 
 
-def _descriptor(name: str, default: Any, description: str, unit: str,
-                bounds: Optional[tuple]) -> ParameterDescriptor:
-    text = f'{description} [{unit}]' if unit else description
-    d = ParameterDescriptor(name=name, description=text)
-    if bounds is not None and isinstance(default, float):
-        d.floating_point_range = [FloatingPointRange(from_value=float(bounds[0]),
-                                                     to_value=float(bounds[1]), step=0.0)]
-    elif bounds is not None and isinstance(default, int):
-        d.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]),
-                                        step=1)]
-    return d
-
-
 def _duration(t_s: float) -> Duration:
     sec = int(math.floor(max(0.0, t_s)))
     return Duration(sec=sec, nanosec=int((max(0.0, t_s) - sec) * 1e9))
@@ -152,7 +139,8 @@ class SimVehicleNode(Node):
         for name, (default, description, unit, bounds) in PARAMETERS.items():
             try:
                 self.declare_parameter(name, default,
-                                       _descriptor(name, default, description, unit, bounds))
+                                       node_params.descriptor(name, default, description, unit,
+                                                              bounds))
             except Exception as exc:  # noqa: B902 - rclpy raises several types here
                 raise ConfigError(f'parameter {name}: {" ".join(str(exc).split())}') from None
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
@@ -455,22 +443,10 @@ parameters (ROS parameters, --ros-args -p NAME:=VALUE):
 """
 
 
-def usage() -> str:
-    """Return the --help text with every parameter, its default and unit."""
-    lines = [USAGE]
-    for name, (default, description, unit, bounds) in PARAMETERS.items():
-        limits = f' [{bounds[0]:g} .. {bounds[1]:g}]' if bounds else ''
-        unit_text = f' {unit}' if unit else ''
-        lines.append(f'  {name} (default {default!r}{unit_text}){limits}: {description}')
-    return '\n'.join(lines)
-
-
 def main(args: Optional[List[str]] = None) -> int:
     """Run sim_vehicle until the end of the scenario; return the exit code."""
-    argv = list(sys.argv if args is None else args)
-    user_args = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
-    if '-h' in user_args or '--help' in user_args:
-        print(usage())
+    if node_params.wants_help(list(sys.argv if args is None else args)):
+        print(node_params.usage(USAGE, PARAMETERS))
         return 0
     rclpy.init(args=args)
     node: Optional[SimVehicleNode] = None
