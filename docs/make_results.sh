@@ -41,16 +41,16 @@ elapsed() {  # run a command, append "<name> <seconds>" to the timing file
   local name=$1; shift
   local t0; t0=$(date +%s.%N)
   "$@"
-  awk -v a="$t0" -v b="$(date +%s.%N)" -v n="$name" 'BEGIN { printf "%s %.1f\n", n, b - a }' >> "$OUT/timing.txt"
+  awk -v a="$t0" -v b="$(date +%s.%N)" -v n="$name" 'BEGIN { printf "%s %.1f\n", n, b - a }' >> "$TMP/timing.txt"
 }
 
 echo "== scenario library (own turn-rate limits)" >&2
 elapsed library "${BENCH[@]}" --scenario "${LIB[@]}" --json "$OUT/library.json" \
-  --markdown "$OUT/library.md" > "$OUT/library.txt"
+  --markdown "$OUT/library.md" > "$TMP/library.txt"
 
 echo "== paper comparison (--vehicle-turn-rate 0.5)" >&2
 elapsed paper "${BENCH[@]}" --scenario "${LIB[@]}" --vehicle-turn-rate 0.5 \
-  --json "$OUT/paper.json" --markdown "$OUT/paper.md" > "$OUT/paper.txt"
+  --json "$OUT/paper.json" --markdown "$OUT/paper.md" > "$TMP/paper.txt"
 
 echo "== paper-like scenario pictures" >&2
 "${BENCH[@]}" --scenario config/scenarios/paper_course.yaml --vehicle-turn-rate 0.5 \
@@ -70,14 +70,14 @@ for off in (0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0):
         yaml.safe_dump(doc, f)
 EOF
 "${BENCH[@]}" --scenario "$TMP"/axis/*.yaml --vehicle-turn-rate 0.5 \
-  --json "$OUT/axis.json" --markdown "$OUT/axis.md" > "$OUT/axis.txt"
+  --json "$OUT/axis.json" --markdown "$OUT/axis.md" > "$TMP/axis.txt"
 
 echo "== Monte Carlo: $MC_SEEDS seeds from $MC_SEED0" >&2
 elapsed montecarlo "${BENCH[@]}" --random "$MC_SEEDS" --seed "$MC_SEED0" \
-  --json "$OUT/montecarlo.json" --markdown "$OUT/montecarlo.md" > "$OUT/montecarlo.txt"
+  --json "$OUT/montecarlo.json" --markdown "$OUT/montecarlo.md" > "$TMP/montecarlo.txt"
 
 echo "== perf" >&2
-"${BENCH[@]}" --perf --json "$OUT/perf.json" --markdown "$OUT/perf.md" > "$OUT/perf.txt"
+"${BENCH[@]}" --perf --json "$OUT/perf.json" --markdown "$OUT/perf.md" > "$TMP/perf.txt"
 
 echo "== RESULTS.md" >&2
 REV=${REV:-$(git describe --always --dirty 2>/dev/null || echo unknown)}
