@@ -41,7 +41,7 @@ elapsed() {  # run a command, append "<name> <seconds>" to the timing file
   local name=$1; shift
   local t0; t0=$(date +%s.%N)
   "$@"
-  awk -v a="$t0" -v b="$(date +%s.%N)" -v n="$name" 'BEGIN { printf "%s %.1f\n", n, b - a }' >> "$TMP/timing.txt"
+  awk -v a="$t0" -v b="$(date +%s.%N)" -v n="$name" 'BEGIN { printf "%s %.1f\n", n, b - a }' >> "$OUT/timing.txt"
 }
 
 echo "== scenario library (own turn-rate limits)" >&2
