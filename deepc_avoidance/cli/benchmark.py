@@ -55,11 +55,11 @@ import math
 import multiprocessing
 import os
 import sys
-import tempfile
 import time
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple
 
 from deepc_avoidance import scenario_gen
+from deepc_avoidance.atomic import write_atomic, write_json_atomic
 from deepc_avoidance.guidance import Guidance
 from deepc_avoidance.sim.metrics import clearance_series
 from deepc_avoidance.sim.runner import guidance_params, run_offline
@@ -426,19 +426,9 @@ def failure_lines(rows: Iterable[Dict[str, Any]]) -> List[str]:
 
 # --------------------------------------------------------------------------- output files
 
-def write_atomic(path: str, text: str) -> None:
-    """Write text to path via a temporary file in the same directory and a rename."""
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix='.' + os.path.basename(path) + '.')
-    try:
-        with os.fdopen(fd, 'w', encoding='utf-8') as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+def write_text(path: str, text: str) -> None:
+    """Write text to path atomically (``deepc_avoidance.atomic``: temporary file, rename)."""
+    write_atomic(path, lambda f: f.write(text))
 
 
 def plot_names(path: str, scenario_names: Sequence[str]) -> Dict[str, Tuple[str, str]]:
@@ -860,12 +850,12 @@ def _main(argv: Optional[Sequence[str]]) -> int:
             print('\noffline loop (run_offline: sonar + session + vehicle, dt 0.05 s, 10 Hz)')
             print(text_table(loop_header, loop_cells))
         if args.json:
-            write_atomic(args.json, json.dumps(rows, indent=1) + '\n')
+            write_json_atomic(args.json, rows)
         if args.markdown:
             text = markdown_table(header, cells)
             if loops:
                 text += '\n\n' + markdown_table(loop_header, loop_cells)
-            write_atomic(args.markdown, text + '\n')
+            write_text(args.markdown, text + '\n')
         return 0
 
     sources: List[Any] = list(scenarios)
@@ -892,11 +882,11 @@ def _main(argv: Optional[Sequence[str]]) -> int:
     for line in failures:
         print('  ' + line)
     if args.json:
-        write_atomic(args.json, json.dumps(rows, indent=1) + '\n')
+        write_json_atomic(args.json, rows)
     if args.markdown:
         text = (markdown_table(header, cells) + '\n\n' + markdown_table(s_header, s_cells)
                 + f'\n\nFailures: {len(failures)}\n' + ''.join(f'\n- {x}' for x in failures))
-        write_atomic(args.markdown, text + '\n')
+        write_text(args.markdown, text + '\n')
     if args.plot:
         for f in write_plots(args.plot, trajectories):
             print(f'plot: {f}', file=sys.stderr)
