@@ -155,14 +155,22 @@ def test_perf_rows(tmp_path, capsys, monkeypatch):
             assert isinstance(r[key], (int, float)) and r[key] > 0
         assert r['p99_step_us'] >= r['mean_step_us'] * 0.5 and r['steps'] == 50
         assert r['loop_sim_s_per_wall_s'] > 0.0
+        assert r['zones'] == r['obstacles'] and r['merged_zones'] == 0   # zones kept apart
+        assert 0.0 <= r['inside_zone_share'] <= 1.0
     assert 'sim s / wall s' in out
 
 
 def test_perf_obstacles_are_clear_of_start_and_goal():
     import numpy as np
-    obs = benchmark.perf_obstacles(200, np.random.default_rng(1), 1000.0, [(-500.0, 0.0)])
-    assert len(obs) == 200 and len({o.key for o in obs}) == 200
+    obs = benchmark.perf_obstacles(100, np.random.default_rng(1), 1000.0, [(-500.0, 0.0)])
+    assert len(obs) == 100 and len({o.key for o in obs}) == 100
     assert all(math.hypot(o.x_m + 500.0, o.y_m) >= o.a_m + 40.0 for o in obs)
+    margin = benchmark.PERF_ZONE_RADIUS_M
+    for i, p in enumerate(obs):
+        for q in obs[:i]:
+            assert math.hypot(p.x_m - q.x_m, p.y_m - q.y_m) > p.a_m + q.a_m + 2 * margin
+    with pytest.raises(ValueError):
+        benchmark.perf_obstacles(100, np.random.default_rng(1), 100.0, [])
 
 
 def test_plot_names():

@@ -32,7 +32,7 @@ scenario: ``FILE.png`` and ``FILE_turn_rate.png``; several: ``FILE_<scenario>.pn
 ``FILE_<scenario>_turn_rate.png``, for at most ``MAX_PLOTTED_SCENARIOS`` scenarios (the first).
 
 ``--perf``: compute cost instead of the suite. For 1, 10, 100 and 1000 random static obstacles
-(circles and ellipses at constant density, zones overlapping where they happen to) the vehicle
+(circles and ellipses at constant density, placed so that no safety zones overlap) the vehicle
 moves among them at cruise speed along the guidance's course (dt 0.1 s, ``PERF_STEPS`` steps) and
 every ``Guidance.set_world`` + ``Guidance.step`` call is timed (the core's step; the obstacle
 list is rebuilt each step as the tracker does, the zones stay cached because nothing moved; the
@@ -91,8 +91,11 @@ PERF_STEPS = 600
 PERF_REPEATS = 3
 """Repeats of each ``--perf`` flight; the least disturbed (lowest mean) is reported."""
 
-PERF_SPACING_M = 80.0
+PERF_SPACING_M = 100.0
 """Mean spacing of the ``--perf`` obstacles [m] (constant density)."""
+
+PERF_ZONE_RADIUS_M = 11.6
+"""n L of the ``--perf`` zones [m] (DeepC defaults), for keeping the zones apart."""
 
 MAX_PLOTTED_SCENARIOS = 20
 """``--plot`` draws at most this many scenarios (the first ones)."""
@@ -471,19 +474,40 @@ def write_plots(path: str, trajectories: Sequence[Dict[str, Any]]) -> List[str]:
 # --------------------------------------------------------------------------- perf
 
 def perf_obstacles(count: int, rng: np.random.Generator, side_m: float,
-                   keep_clear: Sequence[Tuple[float, float]]) -> List[Obstacle]:
-    """Return ``count`` random static obstacles in a square of side_m, clear of given points."""
+                   keep_clear: Sequence[Tuple[float, float]],
+                   zone_radius_m: float = PERF_ZONE_RADIUS_M) -> List[Obstacle]:
+    """
+    Return ``count`` random static obstacles in a square of side_m whose safety zones are apart.
+
+    Circles and ellipses (semi-axis a 3-12 m); every obstacle keeps ``a + 40 m`` from the
+    ``keep_clear`` points, and the bounding circles of radius ``max(a + zone_radius_m, 20 m)``
+    (the zone after enlargement and ``geometric``'s shaping) plus 10 m of two obstacles do not
+    touch, so no zones merge: the step cost measured is that of ``count`` separate zones (with
+    overlapping zones at this density the iterated merging of §2.6 swallows the whole field into
+    one common zone). Raises ValueError when the square cannot hold them (1000 draws per
+    obstacle).
+    """
     out: List[Obstacle] = []
+    xs, ys, rs = np.empty(count), np.empty(count), np.empty(count)
+    draws = 0
     while len(out) < count:
-        x, y = rng.uniform(-side_m / 2.0, side_m / 2.0, 2)
+        draws += 1
+        if draws > 1000 * count:
+            raise ValueError(f'cannot place {count} separate obstacles in {side_m:.0f} m')
+        x, y = (float(v) for v in rng.uniform(-side_m / 2.0, side_m / 2.0, 2))
         a = float(rng.uniform(3.0, 12.0))
+        r = max(a + zone_radius_m, 20.0) + 5.0
         if any(math.hypot(x - px, y - py) < a + 40.0 for px, py in keep_clear):
             continue
+        n = len(out)
+        if n and np.any(np.hypot(xs[:n] - x, ys[:n] - y) < rs[:n] + r):
+            continue
+        xs[n], ys[n], rs[n] = x, y, r
         if rng.random() < 0.3:
-            out.append(Obstacle(f'p/{len(out)}', float(x), float(y), a,
-                                float(rng.uniform(0.3, 1.0)) * a, float(rng.uniform(-3, 3))))
+            out.append(Obstacle(f'p/{n}', x, y, a, float(rng.uniform(0.3, 1.0)) * a,
+                                float(rng.uniform(-3.0, 3.0))))
         else:
-            out.append(Obstacle.circle(f'p/{len(out)}', float(x), float(y), a))
+            out.append(Obstacle.circle(f'p/{n}', x, y, a))
     return out
 
 
@@ -499,6 +523,8 @@ def perf_row(count: int, method: str, *, steps: int = PERF_STEPS, seed: int = 0,
     with ``time.perf_counter``. The flight is repeated ``repeats`` times (side memory reset) and
     the repeat with the lowest mean is reported (the machine is shared: the least disturbed
     run). The first (cold) call that builds and merges the zones is timed once (``build_ms``).
+    Context fields: ``zones`` and ``merged_zones`` after merging, ``inside_zone_share`` of the
+    steps (of the last flight) with the vehicle inside a safety zone.
     """
     rng = np.random.default_rng(seed + count)
     side = max(300.0, math.sqrt(count) * PERF_SPACING_M)
@@ -511,10 +537,12 @@ def perf_row(count: int, method: str, *, steps: int = PERF_STEPS, seed: int = 0,
     build_ms = (time.perf_counter() - t0) * 1e3
     speed, dt = 2.0, 0.1
     best: Optional[np.ndarray] = None
+    inside = 0
     for _ in range(max(1, repeats)):
         g.reset()
         x, y, yaw = start[0], start[1], 0.0
         times = np.empty(steps)
+        inside = 0
         for k in range(steps):
             world = [Obstacle(o.key, o.x_m, o.y_m, o.a_m, o.b_m, o.yaw_rad) for o in obstacles]
             state = VehicleState(x, y, yaw, speed * math.cos(yaw), speed * math.sin(yaw))
@@ -522,6 +550,7 @@ def perf_row(count: int, method: str, *, steps: int = PERF_STEPS, seed: int = 0,
             g.set_world(world)
             out = g.step(state, goal)
             times[k] = time.perf_counter() - t0
+            inside += bool(out.inside_zone)
             yaw = out.course_rad
             x += speed * math.cos(yaw) * dt
             y += speed * math.sin(yaw) * dt
@@ -530,8 +559,9 @@ def perf_row(count: int, method: str, *, steps: int = PERF_STEPS, seed: int = 0,
     us = best * 1e6
     return {'obstacles': count, 'mean_step_us': float(np.mean(us)),
             'p99_step_us': float(np.percentile(us, 99)), 'method': method, 'steps': steps,
-            'repeats': max(1, repeats), 'build_ms': build_ms,
-            'timed': 'Guidance.set_world+Guidance.step'}
+            'repeats': max(1, repeats), 'build_ms': build_ms, 'zones': len(g.zones),
+            'merged_zones': sum(1 for z in g.zones if z.merged),
+            'inside_zone_share': inside / steps, 'timed': 'Guidance.set_world+Guidance.step'}
 
 
 def _perf_scenario() -> Scenario:
@@ -695,10 +725,12 @@ def montecarlo_section(rows: Sequence[Dict[str, Any]], max_listed: int = 40) -> 
 def perf_section(rows: Sequence[Dict[str, Any]]) -> List[str]:
     """Return the Markdown perf table and verdicts."""
     header = ['method', 'obstacles', 'mean step [us]', 'p99 step [us]', 'cold build [ms]',
-              'offline loop [sim s / wall s]']
+              'zones (merged)', 'inside zone', 'offline loop [sim s / wall s]']
     cells = [[r['method'], str(r['obstacles']), f'{r["mean_step_us"]:.0f}',
               f'{r["p99_step_us"]:.0f}', f'{r["build_ms"]:.1f}',
-              _fmt(r.get('loop_sim_s_per_wall_s'), '.0f')] for r in rows]
+              f'{r.get("zones", "-")} ({r.get("merged_zones", "-")})',
+              _fmt(100 * r['inside_zone_share'] if 'inside_zone_share' in r else None, '.0f')
+              + ' %', _fmt(r.get('loop_sim_s_per_wall_s'), '.0f')] for r in rows]
     lines = [markdown_table(header, cells), '']
     for m in dict.fromkeys(r['method'] for r in rows):
         mine = {r['obstacles']: r for r in rows if r['method'] == m}
@@ -778,9 +810,10 @@ def results_report(directory: str, *, mc_seeds: int, mc_seed0: int = 0,
     out += montecarlo_section(mc)
     out += ['## Compute cost (`benchmark --perf`)', '',
             f'Timed: `Guidance.set_world` + `Guidance.step` per step, {PERF_STEPS} steps, best '
-            f'(lowest mean) of {PERF_REPEATS} flights, '
-            'random static obstacles at constant density (the vehicle flies among them); the '
-            'cold zone build (merging included) once. Offline loop: `run_offline` on '
+            f'(lowest mean) of {PERF_REPEATS} flights, random static obstacles at constant '
+            f'density ({PERF_SPACING_M:.0f} m mean spacing, placed so that no safety zones '
+            'overlap; the vehicle flies among them, a fresh list of equal obstacles each '
+            'step); the cold zone build (merging included) once. Offline loop: `run_offline` on '
             f'`{LOOP_SCENARIO}`, simulated seconds per wall second.', '']
     out += perf_section(perf)
     return '\n'.join(out) + '\n'
@@ -835,9 +868,12 @@ def _main(argv: Optional[Sequence[str]]) -> int:
     if args.perf:
         loop_sc = _find_loop_scenario(scenarios)
         rows, loops = run_perf(methods, loop_sc, progress=not args.no_progress)
-        header = ['method', 'obstacles', 'mean step [us]', 'p99 step [us]', 'cold build [ms]']
+        header = ['method', 'obstacles', 'mean step [us]', 'p99 step [us]', 'cold build [ms]',
+                  'zones (merged)', 'inside zone']
         cells = [[r['method'], str(r['obstacles']), f'{r["mean_step_us"]:.0f}',
-                  f'{r["p99_step_us"]:.0f}', f'{r["build_ms"]:.1f}'] for r in rows]
+                  f'{r["p99_step_us"]:.0f}', f'{r["build_ms"]:.1f}',
+                  f'{r["zones"]} ({r["merged_zones"]})', f'{100 * r["inside_zone_share"]:.0f} %']
+                 for r in rows]
         print(f'guidance step (timed: Guidance.set_world + Guidance.step, {PERF_STEPS} steps, '
               f'best of {PERF_REPEATS} flights, static random obstacles)')
         print(text_table(header, cells))
