@@ -9,9 +9,10 @@ d_veh is the distance from the vehicle to each zone's boundary (0 inside), d_m_n
 between the two zone centres, and the two fields are blended within +-d_line_max of the
 boundary line, so the gradient is continuous when the nearest zone changes.
 
-Inside a merged zone (§2.6, last paragraph) the vehicle is led out by its nearest member: the
-sector 3 direction is the radial escape from the nearest member zone (blended with the second
-nearest member by eqs. 15-17), instead of the radial escape from the common zone's centre.
+Inside a merged zone (§2.6, last paragraph) the vehicle is led by its nearest members: the
+sector 3 direction is the §2.5 field of the member zones (nearest two members, each with its
+own sectors, blended by eqs. 15-17) instead of the radial escape from the common centre, so a
+vehicle that finds itself inside (the group grew over it) threads out between the members.
 
 Passing side and hysteresis (no side flipping): each zone remembers the side of its symmetry
 axis (zone centre -> goal) on which the vehicle passes it. It is set from the vehicle's signed
@@ -93,6 +94,7 @@ class Guidance:
         self._current = (0.0, 0.0)
         self._zones: Tuple[SafetyZone, ...] = ()
         self._za = ZoneArrays.of(())
+        self._members: Dict[str, ZoneArrays] = {}
         self._dirty = True
         self._sides: Dict[str, float] = {}
         self._goal: Optional[Tuple[float, float]] = None
@@ -149,27 +151,32 @@ class Guidance:
             return
         self._zones = self._builder.build(self._obstacles, self._current, self._params)
         self._za = ZoneArrays.of(self._zones)
+        self._members = {}
         keys = {z.key for z in self._zones}
         self._sides = {k: v for k, v in self._sides.items() if k in keys}
         self._dirty = False
         self.rebuilds += 1
 
     # --- evaluation ----------------------------------------------------------------------
-    def _lateral_offset(self, points: np.ndarray, idx: np.ndarray,
+    @staticmethod
+    def _lateral_offset(za: ZoneArrays, points: np.ndarray, idx: np.ndarray,
                         goal: np.ndarray) -> np.ndarray:
         """Signed offset e [m] of points from the symmetry axis of zone idx (left > 0)."""
-        c = self._za.centre[idx]
+        c = za.centre[idx]
         axis = eq.unit(goal[None, :] - c)
         return eq.cross(axis, points - c)
 
     def _evaluate(self, points: np.ndarray, goal: np.ndarray,
-                  side_of: Optional[Dict[int, float]] = None):
+                  side_of: Optional[Dict[int, float]] = None,
+                  za: Optional[ZoneArrays] = None):
         """Field at points (N, 2); side_of maps zone index -> side (None: per-point sides).
 
+        ``za`` evaluates another zone set (the members of a merged zone) instead of the zones.
         Returns (G (N, 2), sector (N,), nearest zone index (N,), distance to it (N,) [m]).
         """
         p = self._params
-        za = self._za
+        members = za is not None
+        za = self._za if za is None else za
         n_pts = len(points)
         if len(za) == 0:
             g = eq.goal_gradient(points, goal[None, :])
@@ -187,7 +194,7 @@ class Guidance:
 
         def circulation(idx: np.ndarray) -> np.ndarray:
             if side_of is None:
-                side = np.where(self._lateral_offset(points, idx, goal) >= 0.0, 1.0, -1.0)
+                side = np.where(self._lateral_offset(za, points, idx, goal) >= 0.0, 1.0, -1.0)
             else:
                 side = np.array([side_of.get(int(i), 1.0) for i in idx])
             return -side          # left of the axis -> pass clockwise, and vice versa
@@ -197,7 +204,7 @@ class Guidance:
             _, sector = zone_field('dipole', points, goal, za, m, circulation(m), 0.0)
             return g, sector, m, d[rows, m]
 
-        inside_dir = self._merged_escape(points, m, d[rows, m], goal, side_of)
+        inside_dir = None if members else self._merged_escape(points, m, d[rows, m], goal)
         g_m, sector = zone_field(p.method, points, goal, za, m, circulation(m),
                                  self._ring_m, inside_dir)
         if nn is None:
@@ -210,28 +217,25 @@ class Guidance:
         return eq.blend(alpha, g_m, g_n), sector, m, d[rows, m]
 
     def _merged_escape(self, points: np.ndarray, m: np.ndarray, d_m: np.ndarray,
-                       goal: np.ndarray, side_of) -> Optional[np.ndarray]:
-        """Escape directions for points inside merged zones: led out by the nearest member."""
+                       goal: np.ndarray) -> Optional[np.ndarray]:
+        """Directions for points inside merged zones: the members' own fields (§2.6, §2.5).
+
+        Inside a common zone the vehicle is led by its nearest member zones, exactly as among
+        separate zones (§2.5: the fields of the nearest two members, tangents and radial
+        escape included, blended by eqs. 15-17), so it finds its way out between the members
+        instead of being pushed from one member into the next. Sides: the side of each
+        member's symmetry axis the point lies on.
+        """
         mask = self._za.merged[m] & (d_m < 0.0)
         if not np.any(mask):
             return None
         out = np.zeros_like(points)
         for i in np.flatnonzero(mask):
-            members = self._zones[int(m[i])].member_zones
-            ma = ZoneArrays.of(members)
-            pt = points[i:i + 1]
-            dm = radial_distance(pt, ma)[0]
-            order = np.argsort(dm)
-            dirs = eq.unit(pt - ma.centre[order[:2]])
-            if np.linalg.norm(dirs[0]) < 0.5:
-                continue
-            if len(order) > 1 and np.linalg.norm(dirs[1]) > 0.5:
-                d_line = eq.d_line(max(dm[order[0]], 0.0), max(dm[order[1]], 0.0),
-                                   np.linalg.norm(ma.centre[order[0]] - ma.centre[order[1]]))
-                alpha = eq.switching_weight(np.array([d_line]), self._params.d_line_max_m)
-                out[i] = eq.blend(alpha, dirs[0:1], dirs[1:2])[0]
-            else:
-                out[i] = dirs[0]
+            zone = self._zones[int(m[i])]
+            za = self._members.get(zone.key)
+            if za is None:
+                za = self._members[zone.key] = ZoneArrays.of(zone.member_zones)
+            out[i] = self._evaluate(points[i:i + 1], goal, None, za)[0][0]
         return out
 
     def field(self, points: np.ndarray, goal_xy: Tuple[float, float]) -> np.ndarray:
@@ -362,7 +366,7 @@ class Guidance:
         inside_dir = None
         if d_m < 0.0 and self._za.merged[m]:
             esc = self._merged_escape(np.array([[px, py]]), np.array([m]), np.array([d_m]),
-                                      np.array(goal), None)
+                                      np.array(goal))
             inside_dir = (float(esc[0, 0]), float(esc[0, 1]))
         ax, ay, sector = zone_field_point(p.method, px, py, gx, gy, *self._za.rows[m],
                                           -side(m), self._ring_m, inside_dir)
