@@ -9,10 +9,9 @@ d_veh is the distance from the vehicle to each zone's boundary (0 inside), d_m_n
 between the two zone centres, and the two fields are blended within +-d_line_max of the
 boundary line, so the gradient is continuous when the nearest zone changes.
 
-Inside a merged zone (§2.6, last paragraph) the vehicle is led by its nearest members: the
-sector 3 direction is the §2.5 field of the member zones (nearest two members, each with its
-own sectors, blended by eqs. 15-17) instead of the radial escape from the common centre, so a
-vehicle that finds itself inside (the group grew over it) threads out between the members.
+Inside a merged zone (§2.6, last paragraph) the vehicle is led out by its nearest member: the
+sector 3 direction blends the common zone's outward normal with the radial escape from the
+nearest member, the member's share growing as it comes closer (``_merged_escape``).
 
 Passing side and hysteresis (no side flipping): each zone remembers the side of its symmetry
 axis (zone centre -> goal) on which the vehicle passes it. It is set from the vehicle's signed
@@ -204,9 +203,12 @@ class Guidance:
             _, sector = zone_field('dipole', points, goal, za, m, circulation(m), 0.0)
             return g, sector, m, d[rows, m]
 
-        inside_dir = None if members else self._merged_escape(points, m, d[rows, m], goal)
+        inside_dir, in_member = (None, None) if members else self._merged_escape(
+            points, m, d[rows, m], goal)
         g_m, sector = zone_field(p.method, points, goal, za, m, circulation(m),
                                  self._ring_m, inside_dir)
+        if in_member is not None:
+            g_m = np.where(in_member[:, None], inside_dir, g_m)
         if nn is None:
             return g_m, sector, m, d[rows, m]
         g_n, _ = zone_field(p.method, points, goal, za, nn, circulation(nn), self._ring_m)
@@ -217,26 +219,43 @@ class Guidance:
         return eq.blend(alpha, g_m, g_n), sector, m, d[rows, m]
 
     def _merged_escape(self, points: np.ndarray, m: np.ndarray, d_m: np.ndarray,
-                       goal: np.ndarray) -> Optional[np.ndarray]:
-        """Directions for points inside merged zones: the members' own fields (§2.6, §2.5).
+                       goal: np.ndarray) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]:
+        """Escape directions for points inside merged zones (§2.6, last paragraph).
 
-        Inside a common zone the vehicle is led by its nearest member zones, exactly as among
-        separate zones (§2.5: the fields of the nearest two members, tangents and radial
-        escape included, blended by eqs. 15-17), so it finds its way out between the members
-        instead of being pushed from one member into the next. Sides: the side of each
-        member's symmetry axis the point lies on.
+        Inside a common zone the vehicle is led out, and away from the members it covers: the
+        direction blends the outward normal of the common zone (through the point) with the
+        radial escape from the nearest member (eq. 2 of that member), weighted by how close
+        that member is — fully the member's escape inside it, fully the normal from
+        ``inner_ring_m`` outside it on. Returns (directions, inside a member zone): inside a
+        member the escape is used alone (the common zone's inner ring runs along its boundary
+        and would cut through the members there).
         """
         mask = self._za.merged[m] & (d_m < 0.0)
         if not np.any(mask):
-            return None
+            return None, None
         out = np.zeros_like(points)
+        in_member = np.zeros(len(points), bool)
+        reach = max(self._params.inner_ring_m, 1e-6)
         for i in np.flatnonzero(mask):
-            zone = self._zones[int(m[i])]
+            k = int(m[i])
+            zone = self._zones[k]
             za = self._members.get(zone.key)
             if za is None:
                 za = self._members[zone.key] = ZoneArrays.of(zone.member_zones)
-            out[i] = self._evaluate(points[i:i + 1], goal, None, za)[0][0]
-        return out
+            pt = points[i:i + 1]
+            xt = eq.to_display_space(pt, self._za.centre[k], self._za.theta[k], self._za.a[k],
+                                     self._za.b[k])[0]
+            normal = eq.unit(eq.rotate(np.array([xt[0] / self._za.a[k], xt[1] / self._za.b[k]]),
+                                       self._za.theta[k]))
+            dm = radial_distance(pt, za)[0]
+            j = int(np.argmin(dm))
+            away = eq.unit(pt[0] - za.centre[j])
+            w = float(np.clip(1.0 - dm[j] / reach, 0.0, 1.0))
+            direction = eq.unit(w * away + (1.0 - w) * normal)
+            out[i] = direction if np.linalg.norm(direction) > 0.5 else (
+                normal if np.linalg.norm(normal) > 0.5 else np.array([1.0, 0.0]))
+            in_member[i] = dm[j] < 0.0
+        return out, in_member
 
     def field(self, points: np.ndarray, goal_xy: Tuple[float, float]) -> np.ndarray:
         """Return the unit gradient G at points (N, 2) [m], with per-point sides (no memory)."""
@@ -363,13 +382,15 @@ class Guidance:
             row = self._za.rows[m]
             sector = zone_field_point('dipole', px, py, gx, gy, *row, 1.0, 0.0)[2]
             return float(g[0]), float(g[1]), sector, m, d_m
-        inside_dir = None
+        inside_dir, in_member = None, False
         if d_m < 0.0 and self._za.merged[m]:
-            esc = self._merged_escape(np.array([[px, py]]), np.array([m]), np.array([d_m]),
-                                      np.array(goal))
-            inside_dir = (float(esc[0, 0]), float(esc[0, 1]))
+            esc, inside = self._merged_escape(np.array([[px, py]]), np.array([m]),
+                                              np.array([d_m]), np.array(goal))
+            inside_dir, in_member = (float(esc[0, 0]), float(esc[0, 1])), bool(inside[0])
         ax, ay, sector = zone_field_point(p.method, px, py, gx, gy, *self._za.rows[m],
                                           -side(m), self._ring_m, inside_dir)
+        if in_member:
+            ax, ay = inside_dir
         if nn < 0:
             return ax, ay, sector, m, d_m
         bx, by, _ = zone_field_point(p.method, px, py, gx, gy, *self._za.rows[nn], -side(nn),
