@@ -3,6 +3,7 @@
 import math
 
 from deepc_avoidance.geometry import equations as eq
+from deepc_avoidance.geometry.zones import radial_distance, ZoneArrays
 from deepc_avoidance.guidance import Guidance
 from deepc_avoidance.sim.vehicle import Vehicle, VehicleParams
 from deepc_avoidance.types import GuidanceParams, METHODS, Obstacle, VehicleState
@@ -278,3 +279,21 @@ def test_closed_loop_geometric_is_flyable_and_not_longer_than_dipole(case):
     assert geo['peak'] <= 0.1 + 1e-9
     assert geo['clear'] >= 11.6 - 0.5
     assert geo['length'] <= runs['dipole']['length']
+
+
+@pytest.mark.parametrize('method', ['geometric', 'geometric_2005'])
+def test_inside_a_merged_zone_the_vehicle_is_led_out_away_from_its_members(method):
+    obs = [Obstacle.circle(str(i), 100.0 + 30.0 * i, 0.0, 8.0) for i in range(3)]
+    g = make(method, obs)
+    (common,) = g.zones
+    assert common.merged and len(common.members) == 3
+    members = ZoneArrays.of(common.member_zones)
+    for start in ((130.0, 25.0), (115.0, -22.0), (160.0, 21.0)):
+        p = np.array(start)
+        assert radial_distance(p[None, :], ZoneArrays.of([common]))[0, 0] < 0.0
+        assert radial_distance(p[None, :], members)[0].min() > 0.0
+        line = _integrate(g, start, (130.0, 400.0), max_len_m=600.0)
+        d_members = radial_distance(line, members).min(axis=1)
+        d_common = radial_distance(line, ZoneArrays.of([common]))[:, 0]
+        assert d_members.min() > 0.0, 'the escape entered a member zone'
+        assert d_common[-1] > 0.0 and np.hypot(*(line[-1] - (130.0, 400.0))) < 2.0
