@@ -342,9 +342,12 @@ def test_compare_passes_on_a_node_like_recording_and_a_perturbed_parameter_fails
     assert 'BEYOND' not in out
     # The replay is the node's step for the same odometry sample: equal to the last bit.
     with B.BagReader(bag) as reader:
-        cmp = R.compare(reader, R.session_params(R.parameters_from_yaml(str(good))))
+        cmp_params = R.session_params(R.parameters_from_yaml(str(good)))
+        cmp = R.compare(reader, cmp_params)
     assert cmp.recorded == cmp.matched > 250 and cmp.unmatched == 0 and not cmp.missing
-    assert cmp.reordered >= 50  # every scan stamped after the sample the node used
+    assert cmp.reordered > 0  # scans stamped after the sample the node used were needed
+    with B.BagReader(bag) as reader:  # without that window the same bag does not compare
+        assert not R.compare(reader, cmp_params, window_s=0.0).passed
     assert all(d.value == 0.0 for d in cmp.worst.values())
     assert set(cmp.worst) == {'course', 'turn_rate', 'gradient', 'cmd_vel'}
 
