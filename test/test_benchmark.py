@@ -33,7 +33,7 @@ def _check_schema(row):
     assert isinstance(row['side_switches'], int) and isinstance(row['near_misses'], int)
     assert row['failure'] is None or isinstance(row['failure'], str)
     assert (row['failure'] is None) == (row['reached'] and not row['collision'])
-    assert isinstance(row['as_expected'], bool)
+    assert isinstance(row['as_expected'], bool) and isinstance(row['goal_required'], bool)
     assert 0.0 <= row['max_abs_turn_rate'] <= row['max_turn_rate'] + 1e-9
     assert row['mean_abs_turn_rate'] <= row['max_abs_turn_rate'] + 1e-12
     assert row['path_length'] > 0.0
@@ -200,15 +200,18 @@ def _write_results(directory, paper, axis, mc):
 
 def test_results_report_verdicts_follow_the_numbers(tmp_path):
     paper = [_row('a', 'geometric', 90.0, 0.08), _row('a', 'dipole', 100.0, 0.3),
+             _row('c', 'geometric', 150.0, 0.08), _row('c', 'dipole', 100.0, 0.3),
              _row('b', 'geometric', 101.0, 0.2), _row('b', 'dipole', 100.0, 0.3),
              _row('a', 'geometric_2005', 95.0, 0.5), _row('b', 'geometric_2005', 99.0, 0.5)]
     axis = [_row('axis_offset_1m', 'geometric', 100.0, 0.05),
             _row('axis_offset_1m', 'dipole', 101.0, 0.25)]
     mc = [_row('random_0', 'geometric', 10.0, 0.1, seed=0),
           _row('random_1', 'geometric', 10.0, 0.1, seed=1, collision=True)]
+    paper[2]['goal_required'] = paper[3]['goal_required'] = False
     _write_results(tmp_path, paper, axis, mc)
     text = benchmark.results_report(str(tmp_path), mc_seeds=2)
-    assert 'longer on 1: b (1.010)' in text
+    assert 'longer on 2: c (1.500), b (1.010)' in text
+    assert 'mean 0.955 over 2' in text
     assert 'above 0.1 rad/s on 1: b (0.200)' in text
     assert '0.6 x the dipole\'s": met' in text
     assert '1 collisions, 100.0 % reached -> **not met**' in text

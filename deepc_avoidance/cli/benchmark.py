@@ -24,7 +24,8 @@ steps, mean_step_us, p99_step_us``) plus ``chatter_per_min``, ``side_switches``,
 ``near_misses``, ``duration`` (see :mod:`deepc_avoidance.sim.metrics`), ``seed`` (random
 scenarios; null for files), ``max_turn_rate`` (the limit used), ``failure`` (null, or the
 reason: collision, goal not reached, run error) and ``as_expected`` (the result agrees with
-the scenario's ``expect``: e.g. ``goal_inside_zone`` does not require reaching the goal).
+the scenario's ``expect``: e.g. ``goal_inside_zone`` does not require reaching the goal) and
+``goal_required`` (the scenario's ``expect.reached``).
 
 ``--plot FILE.png``: per scenario, the paths of all methods over the true obstacles and the
 safety zones (Fig. 11 style) and the turn-rate setpoints over time (Fig. 12 style). One
@@ -73,7 +74,7 @@ CONTRACT_FIELDS = ('scenario', 'method', 'reached', 'collision', 'min_clearance'
 """Fields every row has (INTERFACE.md "Run results")."""
 
 EXTRA_FIELDS = ('chatter_per_min', 'side_switches', 'near_misses', 'duration', 'seed',
-                'max_turn_rate', 'failure', 'as_expected')
+                'max_turn_rate', 'failure', 'as_expected', 'goal_required')
 """Fields the benchmark adds."""
 
 TIMING_FIELDS = ('mean_step_us', 'p99_step_us')
@@ -270,13 +271,15 @@ def run_task(task: Tuple[int, Any, str, Optional[float], Optional[float], bool]
     except Exception as e:  # noqa: B902 (a crashing run is a result: listed, exit status 1)
         row = _empty_row(scenario, method)
         row.update(seed=seed, max_turn_rate=scenario.vehicle.max_turn_rate, as_expected=False,
+                   goal_required=scenario.expect.reached,
                    failure=f'error: {type(e).__name__}: {e}'.splitlines()[0])
         return index, row, None
     row = dict(result.row)
     row.update(seed=seed, max_turn_rate=scenario.vehicle.max_turn_rate,
                failure=failure_reason(row, scenario, result),
                as_expected=bool((row['reached'] or not scenario.expect.reached)
-                                and (not row['collision'] or scenario.expect.collision)))
+                                and (not row['collision'] or scenario.expect.collision)),
+               goal_required=scenario.expect.reached)
     traj = None
     if keep:
         traj = {'scenario': scenario, 'method': method, 't_s': result.t_s, 'x_m': result.x_m,
@@ -650,6 +653,12 @@ def paper_section(rows: Sequence[Dict[str, Any]]) -> List[str]:
         lines.append(f'- `{method}` path / `dipole` path on the {len(ratios)} scenarios both '
                      f'solve: mean {mean:.3f} ({100 * (1 - mean):+.1f} % shorter), '
                      f'longer on {len(longer)}: {", ".join(longer) or "none"}.')
+        optional = {r['scenario'] for r in rows if r.get('goal_required') is False}
+        required = [x for n, x in ratios if n not in optional]
+        if required and len(required) < len(ratios):
+            lines.append(f'  Without the scenarios that do not require reaching the goal '
+                         f'(`expect.reached: false`): mean {float(np.mean(required)):.3f} over '
+                         f'{len(required)}.')
         if method == 'geometric':
             lines.append(f'  Target "<= the dipole\'s on every scenario both solve": '
                          f'{_verdict(not longer)}; "5 % shorter on average": '
