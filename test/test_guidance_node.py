@@ -587,7 +587,9 @@ class TestGuidanceNodeSimTime:
         pose = (0.0, 3.0, 0.0, 2.0)
         # Before /clock runs: the goal is kept for later, odometry is dropped (no_clock).
         h.pub_goal.publish(goal_msg(h.now_s(), 300.0, 0.0))
-        h.spin(0.3, odom=pose)
+        # Long enough for a loaded machine to run the node's odometry callbacks before the
+        # clock starts (they are counted as no_clock only then).
+        h.spin(1.5, odom=pose)
         assert h.got['course'] == [] and h.got['diagnostics'] == []
         h.clock_paused = False
         h.spin(0.3, odom=pose)
