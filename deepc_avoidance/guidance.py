@@ -13,6 +13,21 @@ Inside a merged zone (§2.6, last paragraph) the vehicle is led out by its neare
 sector 3 direction blends the common zone's outward normal with the radial escape from the
 nearest member, the member's share growing as it comes closer (``_merged_escape``).
 
+A merge never swallows the vehicle: a common zone that forms (its member set is new) while the
+vehicle is inside it is opened — its members are used as separate zones (§2.5) — until the
+vehicle is outside its ellipse; then it closes and is passed as one zone. While it is open the
+vehicle is led OUT of it, not through the group: the members' fields are evaluated toward an
+exit point instead of the goal, the point ``inner_ring_m`` beyond the common zone's boundary on
+the ray from its centre through the vehicle (``_exit_goal``) — unless going on toward the goal
+through the group is safer: when the zone opens, both are predicted (``_predict_clearance``: the
+vehicle turning at its limit, following the members' field for ``PREDICTION_S``, the members
+moving with their obstacles' velocities) and the goal is kept when its predicted path stays out
+of every member zone or further from the obstacles than the exit's. (Merging exists so
+that the vehicle is led AROUND a group of overlapping zones; a vehicle that is already between
+the members when they come to overlap — two movers closing a gap, a late detection — is better
+served by the members' own fields, including the radial escape of the member it is in, than by a
+common zone around it.) Field pictures (``field``) and ``zones`` show the zones as built.
+
 Passing side and hysteresis (no side flipping): each zone remembers the side of its symmetry
 axis (zone centre -> goal) on which the vehicle passes it. It is set from the vehicle's signed
 lateral offset e = (x_goal - x_c)/|x_goal - x_c| x (x_veh - x_c) when the zone is first used
@@ -33,6 +48,18 @@ flyable zones of ``geometric`` bound r by the design turn rate. (The derivative 
 vehicle's actual heading is not used: next to a zone boundary the tangent field's derivative
 across the lines grows as 1 / tangent length, so any heading error would show up as a spike.)
 
+Course through a reversal: when the gradient points more than ``REVERSAL_RAD`` (90 deg) away from
+the vehicle's heading (an escape from a zone that formed or grew around it), the direction of
+the turn is latched, and a course more than ``MAX_COURSE_OFFSET_RAD`` (135 deg) away is
+published as heading + 135 deg on the latched side. A course near heading + 180 deg is ambiguous
+to any autopilot that turns by wrap(course - yaw): as the gradient swings across the antipode
+the vehicle would turn left, right, left and keep going straight toward the obstacle. The
+latched direction is the shorter turn unless its turning circle (radius cruise / max_turn_rate,
+up to the new course) cuts into a single safety zone deeper than the other one does: with a
+20 m turning radius the long way round is often the one that misses the rock. The
+gradient itself is unchanged; the latch is released when the gradient is within 90 deg of the
+heading (either way), and by ``reset()``.
+
 Scalar hot path: ``step`` evaluates one point at a time in plain float arithmetic
 (``fields.zone_field_point``), because numpy's per-call overhead dominates for a single
 position; ``field`` evaluates grids with the vectorised ``fields.zone_field``. The tests check
@@ -49,11 +76,23 @@ from deepc_avoidance.geometry.fields import apf_field, zone_field, zone_field_po
 from deepc_avoidance.geometry.zones import radial_distance, radial_distance_point
 from deepc_avoidance.geometry.zones import ZoneArrays, ZoneBuilder
 from deepc_avoidance.types import (BENCHMARK_METHODS, GuidanceOutput, GuidanceParams, Obstacle,
-                                   SafetyZone, VehicleState)
+                                   SafetyZone, VehicleState, wrap_angle)
 import numpy as np
 
 FD_STEP_M = 0.5
 """Half step [m] of the central difference for the turn rate along the motion."""
+
+REVERSAL_RAD = 0.5 * math.pi
+"""A gradient further than this from the heading latches the direction of the turn [rad]."""
+
+MAX_COURSE_OFFSET_RAD = 0.75 * math.pi
+"""During a latched turn the course is published at most this far from the heading [rad]."""
+
+PREDICTION_S = 40.0
+"""Horizon [s] of the prediction that chooses between leaving an opened zone and going on."""
+
+PREDICTION_DT_S = 0.5
+"""Step [s] of that prediction."""
 
 GOAL_MOVED_M = 1.0
 """A goal that moves by more than this [m] clears the passing-side memory."""
@@ -91,8 +130,16 @@ class Guidance:
         self._builder = ZoneBuilder()
         self._obstacles: Tuple[Obstacle, ...] = ()
         self._current = (0.0, 0.0)
-        self._zones: Tuple[SafetyZone, ...] = ()
+        self._built: Tuple[SafetyZone, ...] = ()
+        self._built_za = ZoneArrays.of(())
+        self._zones: Tuple[SafetyZone, ...] = ()      # the zones evaluated (opened ones split)
         self._za = ZoneArrays.of(())
+        self._open: frozenset = frozenset()
+        self._known_merged: frozenset = frozenset()
+        self._turn_side: Optional[float] = None
+        self._leaves: Optional[ZoneArrays] = None
+        self._go_on: frozenset = frozenset()      # opened zones crossed toward the goal
+        self._decided: frozenset = frozenset()    # opened zones whose way out is chosen
         self._members: Dict[str, ZoneArrays] = {}
         self._dirty = True
         self._sides: Dict[str, float] = {}
@@ -125,14 +172,23 @@ class Guidance:
             self._dirty = True
 
     def reset(self) -> None:
-        """Forget the passing sides (time jumped back, new mission)."""
+        """Forget the passing sides and the merged groups (time jumped back, new mission)."""
         self._sides.clear()
+        self._turn_side = None
+        self._open = self._go_on = self._decided = self._known_merged = frozenset()
+        self._builder.forget()
+        self._dirty = True
 
     @property
     def zones(self) -> Tuple[SafetyZone, ...]:
         """Safety zones after enlargement, deformation, shaping and merging."""
         self._ensure_zones()
-        return self._zones
+        return self._built
+
+    @property
+    def open_zones(self) -> Tuple[str, ...]:
+        """Keys of the common zones opened because they formed around the vehicle."""
+        return tuple(sorted(self._open))
 
     @property
     def sides(self) -> Dict[str, float]:
@@ -148,13 +204,52 @@ class Guidance:
     def _ensure_zones(self) -> None:
         if not self._dirty:
             return
-        self._zones = self._builder.build(self._obstacles, self._current, self._params)
-        self._za = ZoneArrays.of(self._zones)
+        self._built = self._builder.build(self._obstacles, self._current, self._params)
+        self._built_za = ZoneArrays.of(self._built)
         self._members = {}
-        keys = {z.key for z in self._zones}
+        keys = {k for z in self._built for k in (z.key,) + z.members}
         self._sides = {k: v for k, v in self._sides.items() if k in keys}
         self._dirty = False
+        self._leaves = None
         self.rebuilds += 1
+        self._set_open(self._open & {z.key for z in self._built if z.merged})
+
+    def _set_open(self, keys: frozenset) -> None:
+        """Evaluate the built zones with the common zones ``keys`` split into their members."""
+        self._open = frozenset(keys)
+        self._go_on = self._go_on & self._open
+        self._decided = self._decided & self._open
+        if not self._open:
+            self._zones, self._za = self._built, self._built_za
+            return
+        zones: list = []
+        for z in self._built:
+            zones.extend(z.member_zones if z.key in self._open else (z,))
+        self._zones = tuple(zones)
+        self._za = ZoneArrays.of(self._zones)
+
+    def _leaf_arrays(self) -> ZoneArrays:
+        """Return the single (unmerged) safety zones as arrays, cached per build."""
+        if self._leaves is None:
+            self._leaves = ZoneArrays.of([m for z in self._built
+                                          for m in (z.member_zones if z.merged else (z,))])
+        return self._leaves
+
+    def _update_open(self, px: float, py: float) -> None:
+        """Open common zones that formed around the vehicle; close those it has left."""
+        merged = [(z, row) for z, row in zip(self._built, self._built_za.rows) if z.merged]
+        current = frozenset(z.key for z, _ in merged)
+        if not self._open and current <= self._known_merged:
+            self._known_merged = current
+            return
+        opened = set()
+        for z, row in merged:
+            inside = radial_distance_point(px, py, row) < 0.0
+            if inside and (z.key in self._open or z.key not in self._known_merged):
+                opened.add(z.key)
+        self._known_merged = current
+        if opened != self._open:
+            self._set_open(frozenset(opened))
 
     # --- evaluation ----------------------------------------------------------------------
     @staticmethod
@@ -261,7 +356,12 @@ class Guidance:
         """Return the unit gradient G at points (N, 2) [m], with per-point sides (no memory)."""
         self._ensure_zones()
         pts = np.asarray(points, float).reshape(-1, 2)
-        g, _, _, _ = self._evaluate(pts, np.asarray(goal_xy, float))
+        evaluated = self._zones, self._za
+        self._zones, self._za = self._built, self._built_za
+        try:
+            g, _, _, _ = self._evaluate(pts, np.asarray(goal_xy, float))
+        finally:
+            self._zones, self._za = evaluated
         return g
 
     def goal_in_zone(self, goal_xy: Tuple[float, float]) -> Optional[str]:
@@ -271,10 +371,11 @@ class Guidance:
         if self._goal_zone_cache[0] == cache_key:
             return self._goal_zone_cache[1]
         key = None
-        if len(self._za):
-            d = radial_distance(np.asarray(cache_key[:2], float).reshape(1, 2), self._za)[0]
+        if len(self._built_za):
+            d = radial_distance(np.asarray(cache_key[:2], float).reshape(1, 2),
+                                self._built_za)[0]
             i = int(np.argmin(d))
-            key = self._zones[i].key if d[i] < 0.0 else None
+            key = self._built[i].key if d[i] < 0.0 else None
         self._goal_zone_cache = (cache_key, key)
         return key
 
@@ -312,11 +413,17 @@ class Guidance:
             self._goal = goal
         px, py = float(state.x_m), float(state.y_m)
         vx, vy = float(state.vx_mps), float(state.vy_mps)
+        self._update_open(px, py)
         dist_goal = math.hypot(goal[0] - px, goal[1] - py)
         goal_zone = self.goal_in_zone((goal[0], goal[1])) is not None
         if dist_goal < 1e-9:
             return GuidanceOutput((math.cos(state.yaw_rad), math.sin(state.yaw_rad)),
                                   state.yaw_rad, 0.0, 0.0, 0, False, goal_zone, None, 0.0)
+        if self._open - self._go_on - self._decided:
+            self._decide_open(px, py, float(state.yaw_rad), goal)
+        exit_goal = self._exit_goal(px, py)
+        if exit_goal is not None:
+            goal = exit_goal                         # inside an opened common zone: get out
         sides: Dict[int, float] = {}
 
         def side(i: int) -> float:
@@ -338,8 +445,123 @@ class Guidance:
             r_raw = dpsi / (2.0 * h) * speed
         r = min(max(r_raw, -p.max_turn_rate_radps), p.max_turn_rate_radps)
         active = self._zones[m].key if m >= 0 else None
-        return GuidanceOutput((gx, gy), math.atan2(gy, gx), float(r), float(r_raw), sector,
+        course = self._latched_course(math.atan2(gy, gx), float(state.yaw_rad), px, py)
+        return GuidanceOutput((gx, gy), course, float(r), float(r_raw), sector,
                               d_m < 0.0, goal_zone, active, dist_goal)
+
+    def _latched_course(self, course: float, yaw: float, px: float, py: float) -> float:
+        """Course setpoint [rad] with the turn direction latched through a reversal."""
+        delta = wrap_angle(course - yaw)
+        if self._turn_side is None:
+            if abs(delta) <= REVERSAL_RAD or not math.isfinite(delta):
+                return course
+            self._turn_side = self._turn_direction(delta, yaw, px, py)
+        to_go = math.fmod(self._turn_side * delta + 2.0 * math.pi, 2.0 * math.pi)
+        if to_go <= REVERSAL_RAD or to_go >= 2.0 * math.pi - REVERSAL_RAD:
+            self._turn_side = None
+            return course
+        if to_go <= MAX_COURSE_OFFSET_RAD:
+            return course
+        return wrap_angle(yaw + self._turn_side * MAX_COURSE_OFFSET_RAD)
+
+    def _decide_open(self, px: float, py: float, yaw: float,
+                     goal: Tuple[float, float]) -> None:
+        """For newly opened zones: leave them (exit point) or go on toward the goal."""
+        new = self._open - self._go_on - self._decided
+        via_goal = self._predict_clearance(px, py, yaw, goal, use_exit=False)
+        via_exit = self._predict_clearance(px, py, yaw, goal, use_exit=True)
+        if via_goal >= 0.0 or via_goal > via_exit:
+            self._go_on = self._go_on | new
+        self._decided = self._decided | new
+
+    def _predict_clearance(self, px: float, py: float, yaw: float, goal: Tuple[float, float],
+                           use_exit: bool) -> float:
+        """Smallest distance [m] to a member zone along a predicted path (negative: inside).
+
+        The vehicle flies at cruise speed, turning at most at max_turn_rate toward the field
+        (toward the exit point when ``use_exit``, else the goal), for ``PREDICTION_S`` or until
+        it is outside every opened zone; the single zones move with their obstacles.
+        """
+        p = self._params
+        leaves = self._leaf_arrays()
+        if len(leaves) == 0:
+            return math.inf
+        velocity = {o.key: (o.vx_mps, o.vy_mps) for o in self._obstacles}
+        keys = [m.key for z in self._built for m in (z.member_zones if z.merged else (z,))]
+        vel = np.array([velocity.get(k, (0.0, 0.0)) for k in keys], float).reshape(-1, 2)
+        idx = np.arange(len(keys))
+        saved = self._go_on
+        self._go_on = frozenset() if use_exit else self._open
+        best = math.inf
+        try:
+            x, y, psi = px, py, yaw
+            for k in range(int(PREDICTION_S / PREDICTION_DT_S)):
+                t = k * PREDICTION_DT_S
+                pts = np.array([[x, y]]) - vel * t
+                best = min(best, float(np.min(radial_distance(pts, leaves, idx))))
+                target = self._exit_goal(x, y) if use_exit else None
+                if not any(radial_distance_point(x, y, row) < 0.0
+                           for z, row in zip(self._built, self._built_za.rows)
+                           if z.key in self._open):
+                    break
+                g = target or goal
+
+                def side(i: int) -> float:
+                    row = self._za.rows[i]
+                    ax, ay = g[0] - row[0], g[1] - row[1]
+                    return 1.0 if ax * (y - row[1]) - ay * (x - row[0]) >= 0.0 else -1.0
+
+                gx, gy, _, _, _ = self._evaluate_point(x, y, g, side)
+                turn = wrap_angle(math.atan2(gy, gx) - psi)
+                step = p.max_turn_rate_radps * PREDICTION_DT_S
+                psi += min(max(turn, -step), step)
+                x += p.cruise_speed_mps * PREDICTION_DT_S * math.cos(psi)
+                y += p.cruise_speed_mps * PREDICTION_DT_S * math.sin(psi)
+        finally:
+            self._go_on = saved
+        return best
+
+    def _exit_goal(self, px: float, py: float) -> Optional[Tuple[float, float]]:
+        """Exit point [m] of the opened common zone the vehicle is in (None: not in one)."""
+        if not self._open:
+            return None
+        for z, row in zip(self._built, self._built_za.rows):
+            if z.key not in self._open or z.key in self._go_on:
+                continue
+            cx, cy, a, b, c, s = row
+            tx, ty = px - cx, py - cy
+            ux, uy = (c * tx + s * ty) / a, (-s * tx + c * ty) / b     # eqs. (10)-(12)
+            rho = math.hypot(ux, uy)
+            if rho >= 1.0:
+                continue
+            if rho < 1e-9:
+                ux, uy, rho = 1.0, 0.0, 1.0
+            bx, by = a * ux / rho, b * uy / rho                         # boundary, zone frame
+            wx, wy = cx + c * bx - s * by, cy + s * bx + c * by         # eqs. (13)-(14)
+            n = math.hypot(wx - cx, wy - cy)
+            out = max(self._params.inner_ring_m, 1.0) / n
+            return wx + (wx - cx) * out, wy + (wy - cy) * out
+        return None
+
+    def _turn_direction(self, delta: float, yaw: float, px: float, py: float) -> float:
+        """+1 (left) or -1 (right): the shorter turn by ``delta`` unless its circle is worse."""
+        short = 1.0 if delta >= 0.0 else -1.0
+        leaves = self._leaf_arrays()
+        if len(leaves) == 0:
+            return short
+        radius = self._params.cruise_speed_mps / self._params.max_turn_rate_radps
+        depth = {}
+        for side, angle in ((short, abs(delta)), (-short, 2.0 * math.pi - abs(delta))):
+            phi = np.linspace(0.0, angle, max(2, int(math.ceil(angle / 0.15)) + 1))
+            # centre of the turning circle on that side; positions along the arc
+            cx, cy = px - side * radius * math.sin(yaw), py + side * radius * math.cos(yaw)
+            heading = yaw + side * phi
+            arc = np.stack([cx + side * radius * np.sin(heading),
+                            cy - side * radius * np.cos(heading)], axis=-1)
+            depth[side] = float(np.min(radial_distance(arc, leaves)))
+        if depth[short] >= 0.0 or depth[short] >= depth[-short]:
+            return short
+        return -short
 
     def _nearest_two(self, px: float, py: float) -> Tuple[int, float, int, float]:
         """Nearest and second nearest zone (index, radial distance [m]); -1 when absent."""

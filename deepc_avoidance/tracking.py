@@ -21,8 +21,14 @@ world-frame ``Obstacle`` values the guidance core works on:
   ``JUMP_SLACK_M``, or a raw fit faster than that cap: an identity reused for another object, an
   outlier) is rejected as a velocity: the history restarts at the new position with zero
   velocity, and the event is counted.
-* The position is the latest detection (not extrapolated), so that a static scene yields the same
-  tuple on every step and the core's zone cache is not rebuilt.
+* The position is the least-squares fit's position at the latest detection, with the shrunk
+  velocity: mean + v (t_latest - mean t) over the window. A rock seen with position noise sigma
+  then sits still within about sigma / sqrt(n) instead of jumping by sigma on every ping (its
+  zone would be rebuilt and, next to another zone, merged and split again), and a mover seen
+  exactly is placed exactly at its latest detection. Before a velocity is fitted (fewer than
+  three detections) it is the latest detection. Nothing is extrapolated past the latest
+  detection, so a static scene yields the same tuple on every step and the core's zone cache is
+  not rebuilt.
 """
 
 from __future__ import annotations
@@ -194,12 +200,14 @@ class ObstacleTracker:
         while len(history) > self.max_history or (
                 len(history) > 2 and history[0][0] < stamp_s - self.velocity_window_s):
             history.popleft()
-        vx, vy, raw_speed = self._velocity(history)
+        vx, vy, raw_speed, fit_x, fit_y = self._velocity(history)
         if raw_speed > self.max_obstacle_speed_mps:
             self.counters['velocity_jump'] += 1
             history.clear()
             history.append((stamp_s, x_m, y_m))
             vx = vy = 0.0
+        else:
+            x_m, y_m = fit_x, fit_y
         obstacle = Obstacle(update.key, x_m, y_m, update.a_m, update.b_m, yaw, vx, vy)
         if obstacle != track.obstacle:
             track.obstacle = obstacle
@@ -209,20 +217,22 @@ class ObstacleTracker:
         return None
 
     def _velocity(self, history: Deque[Tuple[float, float, float]],
-                  ) -> Tuple[float, float, float]:
+                  ) -> Tuple[float, float, float, float, float]:
         """
-        Return (vx, vy, raw speed) [m/s]: the least-squares velocity, shrunk by its significance.
+        Return (vx, vy, raw speed, x, y): the shrunk least-squares velocity [m/s] and position.
 
         Zero with fewer than ``MIN_VELOCITY_SAMPLES`` detections or a span below
         ``min_velocity_span_s``. The fitted velocity v is multiplied by |v|^2 / (|v|^2 +
         (k se)^2), se = standard error of the slope from the fit residuals, k =
         ``VELOCITY_SIGNIFICANCE``: a velocity well above its noise passes unchanged (exact
         detections: factor 1), a velocity made of position jitter shrinks toward zero, and the
-        estimate stays continuous (no threshold to flicker across).
+        estimate stays continuous (no threshold to flicker across). The position [m] is the fit
+        at the latest stamp with that velocity (the latest detection when there is no fit).
         """
         n = len(history)
+        latest = (0.0, 0.0, 0.0, history[-1][1], history[-1][2])
         if n < MIN_VELOCITY_SAMPLES or history[-1][0] - history[0][0] < self.min_velocity_span_s:
-            return 0.0, 0.0, 0.0
+            return latest
         t0 = history[-1][0]
         mean_t = sum(h[0] - t0 for h in history) / n
         mean_x = sum(h[1] for h in history) / n
@@ -234,7 +244,7 @@ class ObstacleTracker:
             sxt += dt * (x - mean_x)
             syt += dt * (y - mean_y)
         if not stt > 0.0:
-            return 0.0, 0.0, 0.0
+            return latest
         vx, vy = sxt / stt, syt / stt
         ssr = 0.0                                   # residual sum of squares, both axes [m^2]
         for t, x, y in history:
@@ -247,12 +257,13 @@ class ObstacleTracker:
         raw_speed = math.sqrt(speed2)
         noise2 = VELOCITY_SIGNIFICANCE ** 2 * se2
         if not speed2 + noise2 > 0.0:
-            return 0.0, 0.0, 0.0
+            return (0.0, 0.0, 0.0, mean_x, mean_y)
         factor = speed2 / (speed2 + noise2)
         vx, vy = factor * vx, factor * vy
-        if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(raw_speed)):
-            return 0.0, 0.0, 0.0
-        return vx, vy, raw_speed
+        x, y = mean_x - vx * mean_t, mean_y - vy * mean_t     # the fit at the latest stamp
+        if not all(math.isfinite(v) for v in (vx, vy, raw_speed, x, y)):
+            return latest
+        return vx, vy, raw_speed, x, y
 
     # -- output -----------------------------------------------------------------------------
 

@@ -239,3 +239,27 @@ def test_merging_the_same_group_again_reuses_the_common_zone():
     assert again[0] is first[0]
     moved = builder.build(obs[:4] + [Obstacle.circle('4', 100.0, 4.0, 6.0)], (0.0, 0.0), params)
     assert moved[0] is not first[0] and moved[0].members == first[0].members
+
+
+def test_merging_has_hysteresis_so_touching_zones_do_not_merge_and_split_on_every_ping():
+    from deepc_avoidance.geometry.zones import MERGE_HYSTERESIS_M, ZoneBuilder
+    params = GuidanceParams()                  # geometric: both zones are circles of 20 m
+
+    def pair(half_gap_m):
+        return [Obstacle.circle('a', 0.0, 20.0 + half_gap_m, 8.0),
+                Obstacle.circle('b', 0.0, -20.0 - half_gap_m, 8.0)]
+
+    builder = ZoneBuilder()
+    assert [z.merged for z in builder.build(pair(-1.0), (0.0, 0.0), params)] == [True]
+    # 2 m and 5 m apart (< MERGE_HYSTERESIS_M): a fresh builder keeps them apart, this one
+    # keeps them merged.
+    assert 5.0 < MERGE_HYSTERESIS_M < 7.0
+    assert len(ZoneBuilder().build(pair(1.0), (0.0, 0.0), params)) == 2
+    assert [z.merged for z in builder.build(pair(1.0), (0.0, 0.0), params)] == [True]
+    assert [z.merged for z in builder.build(pair(2.5), (0.0, 0.0), params)] == [True]
+    # Farther apart than the hysteresis: split, and they merge again only when they overlap.
+    assert len(builder.build(pair(3.5), (0.0, 0.0), params)) == 2
+    assert len(builder.build(pair(1.0), (0.0, 0.0), params)) == 2
+    assert len(builder.build(pair(-0.5), (0.0, 0.0), params)) == 1
+    builder.forget()
+    assert len(builder.build(pair(1.0), (0.0, 0.0), params)) == 2

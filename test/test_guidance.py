@@ -297,3 +297,64 @@ def test_inside_a_merged_zone_the_vehicle_is_led_out_away_from_its_members(metho
         d_common = radial_distance(line, ZoneArrays.of([common]))[:, 0]
         assert d_members.min() > 0.0, 'the escape entered a member zone'
         assert d_common[-1] > 0.0 and np.hypot(*(line[-1] - (130.0, 400.0))) < 2.0
+
+
+def _two_rocks(half_gap_m):
+    """Two rocks of 8 m whose 20 m zones (geometric) are 2 * half_gap_m apart across y = 0."""
+    return [Obstacle.circle('a', 100.0, 20.0 + half_gap_m, 8.0),
+            Obstacle.circle('b', 100.0, -20.0 - half_gap_m, 8.0)]
+
+
+def test_a_common_zone_that_forms_around_the_vehicle_is_opened_until_the_vehicle_is_out():
+    inside = VehicleState(85.0, 0.0, 0.0, 2.0, 0.0)      # between the rocks, outside both zones
+    g = make(obstacles=_two_rocks(1.0))
+    assert len(g.zones) == 2 and g.open_zones == ()
+    g.step(inside, GOAL)
+    g.set_world(_two_rocks(-1.0))                        # the gap closes: one common zone
+    (common,) = g.zones
+    assert common.merged
+    assert radial_distance(np.array([[85.0, 0.0]]), ZoneArrays.of(g.zones))[0, 0] < 0.0
+    out = g.step(inside, GOAL)
+    assert g.open_zones == (common.key,)
+    assert out.active_zone in ('a', 'b') and not out.inside_zone
+    # Outside its ellipse the common zone closes and is passed as one zone.
+    out = g.step(VehicleState(20.0, 0.0, 0.0, 2.0, 0.0), GOAL)
+    assert g.open_zones == () and out.active_zone == common.key
+
+
+def test_a_vehicle_that_enters_an_existing_common_zone_gets_its_escape_not_the_members():
+    g = make(obstacles=_two_rocks(-1.0))
+    (common,) = g.zones
+    assert g.step(VehicleState(20.0, 0.0, 0.0, 2.0, 0.0), GOAL).active_zone == common.key
+    out = g.step(VehicleState(85.0, 0.0, 0.0, 2.0, 0.0), GOAL)
+    assert g.open_zones == ()
+    assert out.active_zone == common.key and out.inside_zone and out.sector == 3
+
+
+def test_course_through_a_reversal_keeps_one_turn_direction():
+    g = make()
+    yaw = 0.0
+    out = g.step(VehicleState(0.0, 0.0, yaw, 2.0, 0.0), (-100.0, 1.0))   # goal just left of behind
+    assert out.course_rad == pytest.approx(0.75 * math.pi)              # heading + 135 deg, left
+    out = g.step(VehicleState(0.0, 0.0, yaw, 2.0, 0.0), (-100.0, -1.0))  # now just right of behind
+    assert math.atan2(out.gradient_xy[1], out.gradient_xy[0]) < -0.9 * math.pi
+    assert out.course_rad == pytest.approx(0.75 * math.pi)              # still turning left
+    # Within 90 deg of the heading the latch is released and the course is the gradient's.
+    out = g.step(VehicleState(0.0, 0.0, math.radians(100.0), 2.0, 0.0), (-100.0, -1.0))
+    assert out.course_rad == pytest.approx(math.atan2(out.gradient_xy[1], out.gradient_xy[0]))
+    # Without memory (a new guidance) the same geometry turns the short way, to the right.
+    out = make().step(VehicleState(0.0, 0.0, 0.0, 2.0, 0.0), (-100.0, -1.0))
+    assert out.course_rad == pytest.approx(-0.75 * math.pi)
+
+
+def test_a_reversal_turns_the_long_way_when_the_short_turning_circle_cuts_a_zone():
+    rock = Obstacle.circle('r', 20.0, -25.0, 3.0)         # zone of 20 m on the right-turn circle
+    goal = (-200.0, -5.0)                                 # behind, slightly to the right
+    state = VehicleState(0.0, 0.0, 0.0, 2.0, 0.0)
+    free = make().step(state, goal)
+    assert free.course_rad == pytest.approx(-0.75 * math.pi)   # short way: right
+    g = make(obstacles=[rock])
+    assert radial_distance(np.array([[0.0, 0.0]]), ZoneArrays.of(g.zones))[0, 0] > 0.0
+    out = g.step(state, goal)
+    assert out.sector == 2                                 # the rock does not block the goal
+    assert out.course_rad == pytest.approx(0.75 * math.pi)     # long way: left, clear of it

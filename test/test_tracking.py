@@ -209,3 +209,28 @@ def test_any_update_sequence_keeps_obstacles_finite_and_speeds_capped(events):
             values = (o.x_m, o.y_m, o.yaw_rad, o.a_m, o.b_m, o.vx_mps, o.vy_mps)
             assert all(math.isfinite(v) for v in values)
             assert math.hypot(o.vx_mps, o.vy_mps) <= 15.0 + 1e-9
+
+
+def test_a_noisy_static_rock_is_placed_still_not_at_each_noisy_detection():
+    rng = random.Random(5)
+    sigma = 0.5
+    tracker = ObstacleTracker(velocity_window_s=5.0)
+    xs, ys, raw = [], [], []
+    for k in range(80):                       # 40 s at 2 Hz, 0.5 m noise per axis
+        t = 0.5 * k
+        x, y = 50.0 + rng.gauss(0.0, sigma), -20.0 + rng.gauss(0.0, sigma)
+        tracker.apply([add('s/1', t, x, y)], t)
+        if t >= 5.0:
+            o = tracker.obstacles(t)[0]
+            xs.append(o.x_m)
+            ys.append(o.y_m)
+            raw.append(x)
+
+    def std(v):
+        m = sum(v) / len(v)
+        return math.sqrt(sum((a - m) ** 2 for a in v) / len(v))
+
+    assert std(raw) > 0.8 * sigma              # the detections do jump by sigma
+    assert std(xs) < 0.5 * sigma and std(ys) < 0.5 * sigma
+    assert sum(xs) / len(xs) == pytest.approx(50.0, abs=0.2)
+    assert sum(ys) / len(ys) == pytest.approx(-20.0, abs=0.2)

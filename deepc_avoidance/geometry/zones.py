@@ -26,6 +26,10 @@ Pipeline, run when the obstacle set, the current or the parameters change (not e
    polygon (edges tangent to the zone, eqs. 18-19 mapped by eqs. 13-14), and the smallest
    enclosing ellipse of all vertices is computed (``ellipse_fit``). For ``geometric`` the
    common zone is shaped (step 3) and merging repeats until no two zones overlap.
+   Merging has hysteresis (``ZoneBuilder``): zones that were in one group at the previous build
+   stay in it until their gap exceeds ``MERGE_HYSTERESIS_M``, so two zones that just touch, seen
+   through a noisy sonar or moving side by side, do not merge and split on every ping (the
+   gradient at the vehicle would jump between the common zone's field and the members' fields).
 """
 
 from __future__ import annotations
@@ -41,6 +45,9 @@ import numpy as np
 
 MAX_V_REL = 5.0
 """Cap of v_rel (eq. 8): a resulting speed of more than 5 cruise speeds stretches no further."""
+
+MERGE_HYSTERESIS_M = 6.0
+"""Zones merged at the previous build stay merged until their gap exceeds this [m]."""
 
 OVERLAP_SAMPLES = 48
 """Boundary samples per zone in the overlap test."""
@@ -166,9 +173,28 @@ def zones_overlap(z1: SafetyZone, z2: SafetyZone) -> bool:
     return bool(np.any(_inside(z2, _boundary(z1))) or np.any(_inside(z1, _boundary(z2))))
 
 
-def overlap_groups(zones: Sequence[SafetyZone]) -> List[List[int]]:
-    """Group zone indices by transitive overlap (union-find); singletons included."""
+def grow(zone: SafetyZone, margin_m: float) -> SafetyZone:
+    """Return the zone with both semi-axes longer by ``margin_m`` (contains the zone)."""
+    return SafetyZone(zone.key, zone.cx_m, zone.cy_m, zone.a_m + margin_m, zone.b_m + margin_m,
+                      zone.theta_rad, zone.members, zone.member_zones)
+
+
+def leaf_keys(zone: SafetyZone) -> Tuple[str, ...]:
+    """Return the keys of the single zones a zone is made of (itself when not merged)."""
+    return zone.members if zone.merged else (zone.key,)
+
+
+def overlap_groups(zones: Sequence[SafetyZone], linked: Optional[Dict[str, int]] = None,
+                   hysteresis_m: float = 0.0) -> List[List[int]]:
+    """Group zone indices by transitive overlap (union-find); singletons included.
+
+    ``linked`` maps single-zone keys to the group they were in before: two zones with leaves in
+    the same earlier group also count as overlapping while their gap is below ``hysteresis_m``
+    (both grown by half of it).
+    """
     n = len(zones)
+    linked = linked or {}
+    before = [{linked[k] for k in leaf_keys(z) if k in linked} for z in zones]
     parent = list(range(n))
 
     def find(i: int) -> int:
@@ -183,10 +209,17 @@ def overlap_groups(zones: Sequence[SafetyZone]) -> List[List[int]]:
         ra = np.array([z.a_m for z in zones])
         # Broad phase: bounding circles of radius a (vectorised), then the exact-ish test.
         dist = np.hypot(cx[:, None] - cx[None, :], cy[:, None] - cy[None, :])
-        cand = np.argwhere(np.triu(dist <= ra[:, None] + ra[None, :], k=1))
+        half = 0.5 * hysteresis_m
+        reach = ra + (half if linked else 0.0)
+        cand = np.argwhere(np.triu(dist <= reach[:, None] + reach[None, :], k=1))
         for i, j in cand:
-            ri, rj = find(int(i)), find(int(j))
-            if ri != rj and zones_overlap(zones[i], zones[j]):
+            i, j = int(i), int(j)
+            ri, rj = find(i), find(j)
+            if ri == rj:
+                continue
+            if zones_overlap(zones[i], zones[j]) or (
+                    hysteresis_m > 0.0 and before[i] & before[j]
+                    and zones_overlap(grow(zones[i], half), grow(zones[j], half))):
                 parent[ri] = rj
     groups: Dict[int, List[int]] = {}
     for i in range(n):
@@ -198,11 +231,18 @@ class ZoneBuilder:
     """Build the zone set from obstacles; caches each merged ellipse by its exact members.
 
     When the obstacle set changes but a group's members do not (another obstacle moved), the
-    common zone is reused instead of solved again.
+    common zone is reused instead of solved again. The builder remembers which zones formed a
+    group at the last build (merging hysteresis, see the module docstring); ``forget()`` clears
+    that memory.
     """
 
     def __init__(self) -> None:
         self._cache: Dict[Tuple[SafetyZone, ...], SafetyZone] = {}
+        self._linked: Dict[str, int] = {}
+
+    def forget(self) -> None:
+        """Forget the groups of the last build (merging starts without hysteresis)."""
+        self._linked = {}
 
     def build(self, obstacles: Sequence[Obstacle], current_xy: Tuple[float, float],
               params: GuidanceParams) -> Tuple[SafetyZone, ...]:
@@ -219,7 +259,7 @@ class ZoneBuilder:
             zones.append(z)
         cache: Dict[Tuple[SafetyZone, ...], SafetyZone] = {}
         for _ in range(len(zones) + 1):
-            groups = overlap_groups(zones)
+            groups = overlap_groups(zones, self._linked, MERGE_HYSTERESIS_M)
             if all(len(g) == 1 for g in groups):
                 break
             merged: List[SafetyZone] = []
@@ -237,6 +277,7 @@ class ZoneBuilder:
                 merged.append(z)
             zones = merged
         self._cache = cache
+        self._linked = {k: i for i, z in enumerate(zones) if z.merged for k in z.members}
         return tuple(zones)
 
     @staticmethod
