@@ -7,11 +7,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 181400000000
-    message_count: 15804
+    message_count: 15806
     path: two_overlapping.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 15804
+  message_count: 15806
   relative_file_paths:
   - two_overlapping.mcap
   ros_distro: rosbags
@@ -19,7 +19,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 3629
+  - message_count: 3630
     topic_metadata:
       name: /clock
       offered_qos_profiles: []
@@ -27,6 +27,14 @@ rosbag2_bagfile_information:
       type: rosgraph_msgs/msg/Clock
       type_description_hash: 
         RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+  - message_count: 20
+    topic_metadata:
+      name: /goal_pose
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: geometry_msgs/msg/PoseStamped
+      type_description_hash: 
+        RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
   - message_count: 3628
     topic_metadata:
       name: /odom
@@ -43,14 +51,6 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/TwistStamped
       type_description_hash: 
         RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
-  - message_count: 19
-    topic_metadata:
-      name: /goal_pose
-      offered_qos_profiles: []
-      serialization_format: cdr
-      type: geometry_msgs/msg/PoseStamped
-      type_description_hash: 
-        RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
   - message_count: 182
     topic_metadata:
       name: /sim/truth
