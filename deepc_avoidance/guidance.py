@@ -134,6 +134,8 @@ class Guidance:
         self._built_za = ZoneArrays.of(())
         self._zones: Tuple[SafetyZone, ...] = ()      # the zones evaluated (opened ones split)
         self._za = ZoneArrays.of(())
+        self._built_merged: list = []
+        self._built_merged_keys: frozenset = frozenset()
         self._open: frozenset = frozenset()
         self._known_merged: frozenset = frozenset()
         self._turn_side: Optional[float] = None
@@ -209,6 +211,9 @@ class Guidance:
         self._members = {}
         keys = {k for z in self._built for k in (z.key,) + z.members}
         self._sides = {k: v for k, v in self._sides.items() if k in keys}
+        self._built_merged = [(z, row) for z, row in zip(self._built, self._built_za.rows)
+                              if z.merged]
+        self._built_merged_keys = frozenset(z.key for z, _ in self._built_merged)
         self._dirty = False
         self._leaves = None
         self.rebuilds += 1
@@ -237,8 +242,8 @@ class Guidance:
 
     def _update_open(self, px: float, py: float) -> None:
         """Open common zones that formed around the vehicle; close those it has left."""
-        merged = [(z, row) for z, row in zip(self._built, self._built_za.rows) if z.merged]
-        current = frozenset(z.key for z, _ in merged)
+        merged = self._built_merged
+        current = self._built_merged_keys
         if not self._open and current <= self._known_merged:
             self._known_merged = current
             return

@@ -492,6 +492,8 @@ class GuidanceSession:
             'obstacles tracked': str(len(self.obstacles)),
             'zones': str(len(zones)),
             'merged zones': str(sum(1 for z in zones if z.merged)),
+            'opened merged zones': str(len(getattr(self.core, 'open_zones', ())))
+            if state == 'ok' else '0',
             'active sector': str(out.sector) if out is not None else 'n/a',
             'active zone': (out.active_zone or 'none') if out is not None else 'n/a',
             'inside safety zone': str(bool(out and out.inside_zone)).lower(),
