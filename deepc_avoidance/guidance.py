@@ -69,7 +69,7 @@ that both give the same gradients.
 from __future__ import annotations
 
 import math
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Dict, Iterable, Optional, Sequence, Tuple
 
 from deepc_avoidance.geometry import equations as eq
 from deepc_avoidance.geometry.fields import apf_field, zone_field, zone_field_point
@@ -139,9 +139,8 @@ class Guidance:
         self._open: frozenset = frozenset()
         self._known_merged: frozenset = frozenset()
         self._turn_side: Optional[float] = None
-        self._leaves: Optional[ZoneArrays] = None
-        self._go_on: frozenset = frozenset()      # opened zones crossed toward the goal
-        self._decided: frozenset = frozenset()    # opened zones whose way out is chosen
+        self._leaves: Optional[Tuple[Tuple[SafetyZone, ...], ZoneArrays]] = None
+        self._go_on: Dict[str, bool] = {}   # opened zone -> crossed toward the goal (not exit)
         self._members: Dict[str, ZoneArrays] = {}
         self._dirty = True
         self._sides: Dict[str, float] = {}
@@ -177,7 +176,8 @@ class Guidance:
         """Forget the passing sides and the merged groups (time jumped back, new mission)."""
         self._sides.clear()
         self._turn_side = None
-        self._open = self._go_on = self._decided = self._known_merged = frozenset()
+        self._open = self._known_merged = frozenset()
+        self._go_on = {}
         self._builder.forget()
         self._dirty = True
 
@@ -217,13 +217,12 @@ class Guidance:
         self._dirty = False
         self._leaves = None
         self.rebuilds += 1
-        self._set_open(self._open & {z.key for z in self._built if z.merged})
+        self._set_open(self._open & self._built_merged_keys)
 
     def _set_open(self, keys: frozenset) -> None:
         """Evaluate the built zones with the common zones ``keys`` split into their members."""
         self._open = frozenset(keys)
-        self._go_on = self._go_on & self._open
-        self._decided = self._decided & self._open
+        self._go_on = {k: v for k, v in self._go_on.items() if k in self._open}
         if not self._open:
             self._zones, self._za = self._built, self._built_za
             return
@@ -233,11 +232,11 @@ class Guidance:
         self._zones = tuple(zones)
         self._za = ZoneArrays.of(self._zones)
 
-    def _leaf_arrays(self) -> ZoneArrays:
-        """Return the single (unmerged) safety zones as arrays, cached per build."""
+    def _leaf_zones(self) -> Tuple[Tuple[SafetyZone, ...], ZoneArrays]:
+        """Return the single (unmerged) safety zones and their arrays, cached per build."""
         if self._leaves is None:
-            self._leaves = ZoneArrays.of([m for z in self._built
-                                          for m in (z.member_zones if z.merged else (z,))])
+            leaves = tuple(m for z in self._built for m in (z.member_zones if z.merged else (z,)))
+            self._leaves = leaves, ZoneArrays.of(leaves)
         return self._leaves
 
     def _update_open(self, px: float, py: float) -> None:
@@ -424,9 +423,9 @@ class Guidance:
         if dist_goal < 1e-9:
             return GuidanceOutput((math.cos(state.yaw_rad), math.sin(state.yaw_rad)),
                                   state.yaw_rad, 0.0, 0.0, 0, False, goal_zone, None, 0.0)
-        if self._open - self._go_on - self._decided:
+        if not self._open <= self._go_on.keys():
             self._decide_open(px, py, float(state.yaw_rad), goal)
-        exit_goal = self._exit_goal(px, py)
+        exit_goal = self._exit_goal(px, py, [k for k in self._open if not self._go_on[k]])
         if exit_goal is not None:
             goal = exit_goal                         # inside an opened common zone: get out
         sides: Dict[int, float] = {}
@@ -472,12 +471,11 @@ class Guidance:
     def _decide_open(self, px: float, py: float, yaw: float,
                      goal: Tuple[float, float]) -> None:
         """For newly opened zones: leave them (exit point) or go on toward the goal."""
-        new = self._open - self._go_on - self._decided
         via_goal = self._predict_clearance(px, py, yaw, goal, use_exit=False)
         via_exit = self._predict_clearance(px, py, yaw, goal, use_exit=True)
-        if via_goal >= 0.0 or via_goal > via_exit:
-            self._go_on = self._go_on | new
-        self._decided = self._decided | new
+        go_on = via_goal >= 0.0 or via_goal > via_exit
+        for key in self._open - self._go_on.keys():
+            self._go_on[key] = go_on
 
     def _predict_clearance(self, px: float, py: float, yaw: float, goal: Tuple[float, float],
                            use_exit: bool) -> float:
@@ -488,50 +486,44 @@ class Guidance:
         it is outside every opened zone; the single zones move with their obstacles.
         """
         p = self._params
-        leaves = self._leaf_arrays()
-        if len(leaves) == 0:
+        leaves, leaf_za = self._leaf_zones()
+        if not leaves:
             return math.inf
         velocity = {o.key: (o.vx_mps, o.vy_mps) for o in self._obstacles}
-        keys = [m.key for z in self._built for m in (z.member_zones if z.merged else (z,))]
-        vel = np.array([velocity.get(k, (0.0, 0.0)) for k in keys], float).reshape(-1, 2)
-        idx = np.arange(len(keys))
-        saved = self._go_on
-        self._go_on = frozenset() if use_exit else self._open
+        vel = np.array([velocity.get(z.key, (0.0, 0.0)) for z in leaves], float).reshape(-1, 2)
+        idx = np.arange(len(leaves))
+        opened = [row for z, row in self._built_merged if z.key in self._open]
+        exits = self._open if use_exit else ()
+        turn_step = p.max_turn_rate_radps * PREDICTION_DT_S
+        x, y, psi = px, py, yaw
+        g = goal
+
+        def side(i: int) -> float:              # per-point side toward the current target g
+            row = self._za.rows[i]
+            ax, ay = g[0] - row[0], g[1] - row[1]
+            return 1.0 if ax * (y - row[1]) - ay * (x - row[0]) >= 0.0 else -1.0
+
         best = math.inf
-        try:
-            x, y, psi = px, py, yaw
-            for k in range(int(PREDICTION_S / PREDICTION_DT_S)):
-                t = k * PREDICTION_DT_S
-                pts = np.array([[x, y]]) - vel * t
-                best = min(best, float(np.min(radial_distance(pts, leaves, idx))))
-                target = self._exit_goal(x, y) if use_exit else None
-                if not any(radial_distance_point(x, y, row) < 0.0
-                           for z, row in zip(self._built, self._built_za.rows)
-                           if z.key in self._open):
-                    break
-                g = target or goal
-
-                def side(i: int) -> float:
-                    row = self._za.rows[i]
-                    ax, ay = g[0] - row[0], g[1] - row[1]
-                    return 1.0 if ax * (y - row[1]) - ay * (x - row[0]) >= 0.0 else -1.0
-
-                gx, gy, _, _, _ = self._evaluate_point(x, y, g, side)
-                turn = wrap_angle(math.atan2(gy, gx) - psi)
-                step = p.max_turn_rate_radps * PREDICTION_DT_S
-                psi += min(max(turn, -step), step)
-                x += p.cruise_speed_mps * PREDICTION_DT_S * math.cos(psi)
-                y += p.cruise_speed_mps * PREDICTION_DT_S * math.sin(psi)
-        finally:
-            self._go_on = saved
+        for k in range(int(PREDICTION_S / PREDICTION_DT_S)):
+            pts = np.array([[x, y]]) - vel * (k * PREDICTION_DT_S)
+            best = min(best, float(np.min(radial_distance(pts, leaf_za, idx))))
+            if not any(radial_distance_point(x, y, row) < 0.0 for row in opened):
+                break
+            g = self._exit_goal(x, y, exits) or goal
+            gx, gy, _, _, _ = self._evaluate_point(x, y, g, side)
+            psi += min(max(wrap_angle(math.atan2(gy, gx) - psi), -turn_step), turn_step)
+            x += p.cruise_speed_mps * PREDICTION_DT_S * math.cos(psi)
+            y += p.cruise_speed_mps * PREDICTION_DT_S * math.sin(psi)
         return best
 
-    def _exit_goal(self, px: float, py: float) -> Optional[Tuple[float, float]]:
-        """Exit point [m] of the opened common zone the vehicle is in (None: not in one)."""
-        if not self._open:
+    def _exit_goal(self, px: float, py: float,
+                   exits: Iterable[str]) -> Optional[Tuple[float, float]]:
+        """Exit point [m] of the common zone of ``exits`` the vehicle is in (None: in none)."""
+        exits = frozenset(exits)
+        if not exits:
             return None
-        for z, row in zip(self._built, self._built_za.rows):
-            if z.key not in self._open or z.key in self._go_on:
+        for z, row in self._built_merged:
+            if z.key not in exits:
                 continue
             cx, cy, a, b, c, s = row
             tx, ty = px - cx, py - cy
@@ -551,7 +543,7 @@ class Guidance:
     def _turn_direction(self, delta: float, yaw: float, px: float, py: float) -> float:
         """+1 (left) or -1 (right): the shorter turn by ``delta`` unless its circle is worse."""
         short = 1.0 if delta >= 0.0 else -1.0
-        leaves = self._leaf_arrays()
+        _, leaves = self._leaf_zones()
         if len(leaves) == 0:
             return short
         radius = self._params.cruise_speed_mps / self._params.max_turn_rate_radps
