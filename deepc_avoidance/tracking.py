@@ -13,10 +13,13 @@ world-frame ``Obstacle`` values the guidance core works on:
 * Body-frame markers are placed in the world with the odometry pose nearest their stamp, taken
   from a short odometry history.
 * The velocity over ground of each identity (v_obst of eq. 6) is the least-squares slope of its
-  world positions over a short window (``velocity_window_s``): zero on the first sighting and
-  until three detections span ``min_velocity_span_s``; a least-squares fit averages out position
-  jitter instead of differencing two noisy detections, and the fit is shrunk toward zero by its
-  significance (see ``_velocity``) so that jitter does not turn a rock into a moving obstacle.
+  world positions: zero on the first sighting and until three detections span
+  ``min_velocity_span_s``; a least-squares fit averages out position jitter instead of
+  differencing two noisy detections. Two fits are made, over ``velocity_window_s`` (5 s) and
+  over ``long_velocity_window_s`` (16 s), and the one with the smaller standard error of the
+  slope is used (a rock or a steady mover: the long one; an obstacle that turned: the short
+  one); the fit is shrunk toward zero by its significance (see ``_fit``) so that jitter does
+  not turn a rock into a moving obstacle.
   A jump (a detection farther from the previous one than ``max_obstacle_speed_mps`` allows, plus
   ``JUMP_SLACK_M``, or a raw fit faster than that cap: an identity reused for another object, an
   outlier) is rejected as a velocity: the history restarts at the new position with zero
@@ -70,14 +73,17 @@ class ObstacleTracker:
     """Obstacle memory: RViz marker semantics, expiry, body-frame placement, velocities."""
 
     def __init__(self, *, obstacle_memory_s: float = 60.0, velocity_window_s: float = 5.0,
-                 min_velocity_span_s: float = 0.9, max_obstacle_speed_mps: float = 15.0,
+                 long_velocity_window_s: float = 16.0, min_velocity_span_s: float = 0.9,
+                 max_obstacle_speed_mps: float = 15.0,
                  odom_history_s: float = 10.0, max_odom_gap_s: float = 1.0,
                  max_history: int = 32) -> None:
         """
         Create an empty tracker.
 
         :param obstacle_memory_s: forget a lifetime-0 obstacle not refreshed for this long [s].
-        :param velocity_window_s: detections used for the velocity fit [s].
+        :param velocity_window_s: detections used for the short velocity fit [s].
+        :param long_velocity_window_s: detections kept for the long velocity fit [s] (at most
+            ``max_history`` of them).
         :param min_velocity_span_s: the fit needs detections spanning at least this long [s].
         :param max_obstacle_speed_mps: faster fits are rejected as jumps [m/s].
         :param odom_history_s: odometry kept for placing body-frame markers [s].
@@ -87,6 +93,7 @@ class ObstacleTracker:
         """
         self.obstacle_memory_s = float(obstacle_memory_s)
         self.velocity_window_s = float(velocity_window_s)
+        self.long_velocity_window_s = max(float(long_velocity_window_s), self.velocity_window_s)
         self.min_velocity_span_s = float(min_velocity_span_s)
         self.max_obstacle_speed_mps = float(max_obstacle_speed_mps)
         self.odom_history_s = float(odom_history_s)
@@ -197,8 +204,9 @@ class ObstacleTracker:
             history[-1] = (history[-1][0], x_m, y_m)
         else:
             history.append((stamp_s, x_m, y_m))
+        keep_s = max(self.long_velocity_window_s, self.velocity_window_s)
         while len(history) > self.max_history or (
-                len(history) > 2 and history[0][0] < stamp_s - self.velocity_window_s):
+                len(history) > 2 and history[0][0] < stamp_s - keep_s):
             history.popleft()
         vx, vy, raw_speed, fit_x, fit_y = self._velocity(history)
         if raw_speed > self.max_obstacle_speed_mps:
@@ -221,18 +229,43 @@ class ObstacleTracker:
         """
         Return (vx, vy, raw speed, x, y): the shrunk least-squares velocity [m/s] and position.
 
-        Zero with fewer than ``MIN_VELOCITY_SAMPLES`` detections or a span below
+        Two straight-line fits are made: over the detections of the last ``velocity_window_s``
+        and over the whole kept history (up to ``long_velocity_window_s``). The one whose slope
+        has the smaller standard error is used: for a rock or a steady mover the long fit
+        averages out several times more jitter; for an obstacle that turned or started to move
+        the straight line no longer fits the long history, its residuals grow and the short
+        fit wins. (With a 1 m sonar the 5 s fit alone gave a rock 0.3 m/s now and then, enough
+        to stretch its zone over a vehicle passing on the boundary.) See ``_fit`` for the fit,
+        the shrinking and the position.
+        """
+        latest = (0.0, 0.0, 0.0, history[-1][1], history[-1][2])
+        t_latest = history[-1][0]
+        start = 0
+        while start < len(history) - 1 and history[start][0] < t_latest - self.velocity_window_s:
+            start += 1
+        best = self._fit(list(history)[start:])
+        if start > 0:
+            long_fit = self._fit(list(history))
+            if long_fit is not None and (best is None or long_fit[5] < best[5]):
+                best = long_fit
+        return latest if best is None else best[:5]
+
+    def _fit(self, history: Sequence[Tuple[float, float, float]],
+             ) -> Optional[Tuple[float, float, float, float, float, float]]:
+        """
+        Fit a straight line to ``history``; return (vx, vy, raw speed, x, y, se^2) or None.
+
+        None with fewer than ``MIN_VELOCITY_SAMPLES`` detections or a span below
         ``min_velocity_span_s``. The fitted velocity v is multiplied by |v|^2 / (|v|^2 +
         (k se)^2), se = standard error of the slope from the fit residuals, k =
         ``VELOCITY_SIGNIFICANCE``: a velocity well above its noise passes unchanged (exact
         detections: factor 1), a velocity made of position jitter shrinks toward zero, and the
         estimate stays continuous (no threshold to flicker across). The position [m] is the fit
-        at the latest stamp with that velocity (the latest detection when there is no fit).
+        at the latest stamp with that velocity.
         """
         n = len(history)
-        latest = (0.0, 0.0, 0.0, history[-1][1], history[-1][2])
         if n < MIN_VELOCITY_SAMPLES or history[-1][0] - history[0][0] < self.min_velocity_span_s:
-            return latest
+            return None
         t0 = history[-1][0]
         mean_t = sum(h[0] - t0 for h in history) / n
         mean_x = sum(h[1] for h in history) / n
@@ -244,7 +277,7 @@ class ObstacleTracker:
             sxt += dt * (x - mean_x)
             syt += dt * (y - mean_y)
         if not stt > 0.0:
-            return latest
+            return None
         vx, vy = sxt / stt, syt / stt
         ssr = 0.0                                   # residual sum of squares, both axes [m^2]
         for t, x, y in history:
@@ -257,13 +290,13 @@ class ObstacleTracker:
         raw_speed = math.sqrt(speed2)
         noise2 = VELOCITY_SIGNIFICANCE ** 2 * se2
         if not speed2 + noise2 > 0.0:
-            return (0.0, 0.0, 0.0, mean_x, mean_y)
+            return (0.0, 0.0, 0.0, mean_x, mean_y, 0.0)
         factor = speed2 / (speed2 + noise2)
         vx, vy = factor * vx, factor * vy
         x, y = mean_x - vx * mean_t, mean_y - vy * mean_t     # the fit at the latest stamp
-        if not all(math.isfinite(v) for v in (vx, vy, raw_speed, x, y)):
-            return latest
-        return vx, vy, raw_speed, x, y
+        if not all(math.isfinite(v) for v in (vx, vy, raw_speed, x, y, se2)):
+            return None
+        return vx, vy, raw_speed, x, y, se2
 
     # -- output -----------------------------------------------------------------------------
 

@@ -234,3 +234,60 @@ def test_a_noisy_static_rock_is_placed_still_not_at_each_noisy_detection():
     assert std(xs) < 0.5 * sigma and std(ys) < 0.5 * sigma
     assert sum(xs) / len(xs) == pytest.approx(50.0, abs=0.2)
     assert sum(ys) / len(ys) == pytest.approx(-20.0, abs=0.2)
+
+
+def _rock_speeds(tracker: ObstacleTracker, seed: int, sigma_m: float, dropout: float,
+                 duration_s: float = 60.0):
+    """Feed a static rock seen at 2 Hz with noise and dropouts; return its speed after 5 s."""
+    rng = random.Random(seed)
+    speeds = []
+    for k in range(int(duration_s * 2)):
+        t = 0.5 * k
+        if rng.random() >= dropout:
+            tracker.apply([add('s/1', t, 140.0 + rng.gauss(0.0, sigma_m),
+                               -4.0 + rng.gauss(0.0, sigma_m))], t)
+        if t >= 5.0 and len(tracker):
+            o = tracker.obstacles(t)[0]
+            speeds.append(math.hypot(o.vx_mps, o.vy_mps))
+    return speeds
+
+
+def test_a_rock_seen_by_a_poor_sonar_does_not_seem_to_move():
+    # The noisy_sonar scenario's sonar: 1 m noise per axis, 20 % dropouts. The 5 s fit alone
+    # gave the rock 0.3 m/s now and then, which stretches its zone by 15 % of its radius toward
+    # the vehicle (eq. 7-9, v_rel = 0.3 / 2). The long fit keeps it well below that.
+    long_fit, short_only = [], []
+    for seed in range(20):
+        long_fit += _rock_speeds(ObstacleTracker(), seed, 1.0, 0.2)
+        short_only += _rock_speeds(ObstacleTracker(long_velocity_window_s=5.0), seed, 1.0, 0.2)
+    long_fit.sort()
+    short_only.sort()
+    p90, p99 = int(0.9 * len(long_fit)), int(0.99 * len(long_fit))
+    assert short_only[p99] > 0.3 and short_only[p90] > 0.15    # the failure mode is real
+    # Measured: p90 0.044 / 0.179 m/s, p99 0.127 / 0.361 m/s (long / short only).
+    assert long_fit[p90] < 0.06 and long_fit[p99] < 0.15
+    assert long_fit[p99] < 0.5 * short_only[p99]
+    assert sum(long_fit) / len(long_fit) < 0.5 * sum(short_only) / len(short_only)
+
+
+def test_a_mover_that_turns_is_followed_by_the_short_fit():
+    # 1.5 m/s east for 20 s, then 1.5 m/s north; 0.3 m jitter. After the turn the straight line
+    # no longer fits the long history, so the 5 s fit takes over within a few seconds.
+    rng = random.Random(3)
+    tracker = ObstacleTracker()
+    x = y = 0.0
+    for k in range(61):
+        t = 0.5 * k
+        if t <= 20.0:
+            x = 1.5 * t
+        else:
+            x, y = 30.0, 1.5 * (t - 20.0)
+        tracker.apply([add('s/1', t, x + rng.gauss(0.0, 0.3), y + rng.gauss(0.0, 0.3))], t)
+        o = tracker.obstacles(t)[0]
+        if t == 19.5:
+            assert o.vx_mps == pytest.approx(1.5, abs=0.15) and abs(o.vy_mps) < 0.15
+        if t == 26.0:
+            assert o.vy_mps == pytest.approx(1.5, abs=0.3) and abs(o.vx_mps) < 0.3
+            assert o.y_m == pytest.approx(9.0, abs=1.0)
+    o = tracker.obstacles(30.0)[0]
+    assert o.vy_mps == pytest.approx(1.5, abs=0.15) and abs(o.vx_mps) < 0.15
