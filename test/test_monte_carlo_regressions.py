@@ -17,3 +17,21 @@ def test_former_collision_seed_is_flown_clear(seed):
     assert row['reached']
     assert not row['collision']
     assert row['min_clearance'] > scenario.vehicle.length / 2.0
+
+
+def test_noisy_sonar_rock_does_not_grow_its_zone_over_the_vehicle():
+    # noisy_sonar (1 m sonar noise, 20 % dropouts) with the saturation at 0.5 rad/s: the 5 s
+    # velocity fit alone gave the first rock 0.3 m/s at t = 63.5 s, its zone grew 3.7 m over
+    # the vehicle passing on the boundary, and r reached 0.29 rad/s. With the better of the
+    # 5 s and 16 s fits the zone stays put: the vehicle comes within 1.6 m of the 11.6 m
+    # margin at most (measured 11.6 m clearance) and r stays within the design rate.
+    from deepc_avoidance.cli.benchmark import with_turn_rate
+    from deepc_avoidance.sim.scenario import load_scenario
+    import math
+    import os
+    path = os.path.join(os.path.dirname(__file__), '..', 'config', 'scenarios', 'noisy_sonar.yaml')
+    result = run_offline(with_turn_rate(load_scenario(path), 0.5), 'geometric', seed=0)
+    assert result.row['reached'] and not result.row['collision']
+    assert result.row['min_clearance'] > 10.0
+    assert max(abs(r) for r in result.turn_rate_radps) <= 0.1 + 1e-9
+    assert all(math.isfinite(r) for r in result.turn_rate_radps)
