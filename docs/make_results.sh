@@ -12,7 +12,9 @@
 #                                             0.5 rad/s
 #   docs/results/montecarlo.{json,md}         MC_SEEDS random scenarios (default 1000), all methods
 #   docs/results/perf.{json,md}               benchmark --perf
+#   docs/results/revision.txt                 the source revision measured
 #   docs/RESULTS.md                           the results section (tables, pictures, targets)
+#   README.md                                 its results block (between the results markers)
 #
 # Environment: MC_SEEDS (default 1000), MC_SEED0 (first seed, default 0), WORKERS (default 2),
 # REV (source revision written into RESULTS.md; default: git describe --always --dirty).
@@ -31,10 +33,14 @@ else
 fi
 BENCH+=(--workers "$WORKERS")
 
+# The revision measured is the one at the start (the tree may change while this runs).
+REV=${REV:-$(git describe --always --dirty 2>/dev/null || echo unknown)}
+
 TMP=$(mktemp -d "${TMPDIR:-/tmp}/make_results.XXXXXX")
 trap 'rm -rf "$TMP"' EXIT
 OUT="$TMP/results"
 mkdir -p "$OUT" "$TMP/axis"
+echo "$REV" > "$OUT/revision.txt"
 LIB=(config/scenarios/*.yaml)
 
 elapsed() {  # run a command, append "<name> <seconds>" to the timing file
@@ -79,17 +85,24 @@ elapsed montecarlo "${BENCH[@]}" --random "$MC_SEEDS" --seed "$MC_SEED0" \
 echo "== perf" >&2
 "${BENCH[@]}" --perf --json "$OUT/perf.json" --markdown "$OUT/perf.md" > "$TMP/perf.txt"
 
-echo "== RESULTS.md" >&2
-REV=${REV:-$(git describe --always --dirty 2>/dev/null || echo unknown)}
+echo "== RESULTS.md and the README's results block" >&2
 "$PY" -c 'import sys
 from deepc_avoidance.cli.benchmark import results_report
 sys.stdout.write(results_report(sys.argv[1], mc_seeds=int(sys.argv[2]), mc_seed0=int(sys.argv[3]),
                                 revision=sys.argv[4]))
 ' "$OUT" "$MC_SEEDS" "$MC_SEED0" "$REV" > "$TMP/RESULTS.md"
 
+"$PY" -c 'import sys
+from deepc_avoidance.cli.benchmark import readme_results, splice_readme
+with open("README.md", encoding="utf-8") as f:
+    text = f.read()
+sys.stdout.write(splice_readme(text, readme_results(sys.argv[1])))
+' "$OUT" > "$TMP/README.md"
+
 rm -rf docs/results.new
 mv "$OUT" docs/results.new
 rm -rf docs/results
 mv docs/results.new docs/results
 mv "$TMP/RESULTS.md" docs/RESULTS.md
-echo "wrote docs/results/ and docs/RESULTS.md" >&2
+mv "$TMP/README.md" README.md
+echo "wrote docs/results/, docs/RESULTS.md and the results block of README.md" >&2

@@ -217,3 +217,39 @@ def test_results_report_verdicts_follow_the_numbers(tmp_path):
     assert '1 collisions, 100.0 % reached -> **not met**' in text
     assert 'random_1 (seed 1) [geometric]: collision: test' in text
     assert 'target <= 100: met' in text and 'linear: met' in text
+
+
+def test_readme_block_is_spliced_between_the_markers_and_only_there(tmp_path):
+    paper = [_row('paper_course', 'geometric', 90.0, 0.08),
+             _row('paper_course', 'dipole', 100.0, 0.3),
+             _row('symmetric_axis', 'geometric', 50.0, 0.05, sides=0)]
+    axis = [_row('axis_offset_1m', 'geometric', 100.0, 0.05),
+            _row('axis_offset_1m', 'dipole', 101.0, 0.25)]
+    mc = [_row('random_4', 'geometric', 10.0, 0.1, seed=4)]
+    _write_results(tmp_path, paper, axis, mc)
+    (tmp_path / 'revision.txt').write_text('abc1234\n')
+    block = benchmark.readme_results(str(tmp_path))
+    assert block.startswith(benchmark.README_BEGIN) and block.rstrip().endswith(
+        benchmark.README_END)
+    assert '| geometric | yes | no |' in block and '| 90.0 | 0.080 |' in block
+    assert 'source revision `abc1234`' in block
+    assert '`benchmark --random 1 --seed 4`' in block
+    assert 'mean 0.900 (+10.0 % shorter), longer on 0' in block
+    text = f'# T\n\nbefore\n{benchmark.README_BEGIN}\nold numbers\n{benchmark.README_END}\nafter\n'
+    spliced = benchmark.splice_readme(text, block)
+    assert 'old numbers' not in spliced
+    assert spliced.startswith('# T\n\nbefore\n') and spliced.endswith('\nafter\n')
+    assert benchmark.splice_readme(spliced, block) == spliced          # idempotent
+    with pytest.raises(ValueError, match='results markers'):
+        benchmark.splice_readme('# no markers\n', block)
+
+
+def test_readme_results_block_is_what_docs_results_says():
+    # The README's numbers are not typed in: they are make results' block from docs/results.
+    root = os.path.join(os.path.dirname(__file__), '..')
+    with open(os.path.join(root, 'README.md'), encoding='utf-8') as f:
+        text = f.read()
+    block = benchmark.readme_results(os.path.join(root, 'docs', 'results'))
+    begin = text.index(benchmark.README_BEGIN)
+    end = text.index(benchmark.README_END) + len(benchmark.README_END)
+    assert text[begin:end] == block.rstrip('\n')

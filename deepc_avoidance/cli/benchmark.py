@@ -828,6 +828,75 @@ def results_report(directory: str, *, mc_seeds: int, mc_seed0: int = 0,
     return '\n'.join(out) + '\n'
 
 
+README_BEGIN = '<!-- results:begin (written by make results; do not edit by hand) -->'
+README_END = '<!-- results:end -->'
+
+
+def readme_results(directory: str) -> str:
+    """
+    Return the README's results block (between ``README_BEGIN`` and ``README_END``).
+
+    Built from the same files as ``results_report`` (and ``revision.txt``, the source revision
+    ``make results`` measured): the paper-like scenario's table and its two pictures, the
+    verdicts of the issue-6 targets, the Monte Carlo summary and the ``geometric`` compute
+    cost. Links point into ``docs/``.
+    """
+    paper = _read_json(directory, 'paper.json')
+    axis = _read_json(directory, 'axis.json')
+    mc = _read_json(directory, 'montecarlo.json')
+    perf = _read_json(directory, 'perf.json')
+    revision = ''
+    path = os.path.join(directory, 'revision.txt')
+    if os.path.exists(path):
+        with open(path, encoding='utf-8') as f:
+            revision = f.read().strip()
+    n_mc = len({r['scenario'] for r in mc})
+    seeds = [r['seed'] for r in mc if r.get('seed') is not None]
+    mc_seed0 = min(seeds, default=0)
+    course = [r for r in paper if r['scenario'] == LOOP_SCENARIO]
+    header = ['method', 'reached', 'collision', 'min clearance [m]', 'path [m]',
+              'peak r [rad/s]']
+    cells = [[r['method'], 'yes' if r['reached'] else 'no', 'yes' if r['collision'] else 'no',
+              _fmt(r['min_clearance'], '.1f'), _fmt(r['path_length'], '.1f'),
+              _fmt(r['max_abs_turn_rate'], '.3f')] for r in course]
+    axis_lines = axis_section(axis)
+    out = [README_BEGIN,
+           f'Paper-like course (`{LOOP_SCENARIO}`, vehicle and saturation at 0.5 rad/s so '
+           'nothing is hidden; `geometric` zones shaped for 0.1 rad/s)'
+           + (f', source revision `{revision}`' if revision else '') + ':', '',
+           markdown_table(header, cells), '',
+           '![paths, Fig. 11 style](docs/results/paper_course.png)',
+           '![turn-rate setpoints, Fig. 12 style](docs/results/paper_course_turn_rate.png)', '',
+           'Targets of the benchmark issue, judged on the scenario library at 0.5 rad/s (every '
+           'row in [docs/RESULTS.md](docs/RESULTS.md)):', '']
+    out += paper_section(paper)
+    sym = [r for r in paper if r['scenario'] == 'symmetric_axis']
+    out += ['- Symmetry axis (`symmetric_axis` started 0-20 m off the axis): '
+            + axis_lines[-2][0].lower() + axis_lines[-2][1:], '- ' + axis_lines[-1],
+            '- Symmetric case (vehicle on the axis), passing-side switches: '
+            + ', '.join(f'{r["method"]} {r["side_switches"]}' for r in sym) + '.', '',
+            f'Monte Carlo, {n_mc} random scenarios (`benchmark --random {n_mc} --seed '
+            f'{mc_seed0}`, DeepC-like 0.1 rad/s; start and goal outside every zone):', '']
+    mc_lines = montecarlo_section(mc, max_listed=0)
+    out += [mc_lines[0], ''] + [line for line in mc_lines if line.startswith('Target')]
+    out += ['', 'Compute (`benchmark --perf`, µs per guidance step):', '']
+    geo = [r for r in perf if r.get('method', 'geometric') == 'geometric']
+    out.append('- `geometric` mean / p99 per step: ' + ', '.join(
+        f'{r["mean_step_us"]:.0f} / {r["p99_step_us"]:.0f} µs at {r["obstacles"]}'
+        for r in geo) + ' obstacles.')
+    out += [line for line in perf_section(perf)[2:] if line.startswith('- `geometric`')]
+    out.append(README_END)
+    return '\n'.join(out) + '\n'
+
+
+def splice_readme(text: str, block: str) -> str:
+    """Return README ``text`` with the part from ``README_BEGIN`` to ``README_END`` replaced."""
+    begin, end = text.find(README_BEGIN), text.find(README_END)
+    if begin < 0 or end < begin:
+        raise ValueError(f'README has no results markers ({README_BEGIN} ... {README_END})')
+    return text[:begin] + block.rstrip('\n') + text[end + len(README_END):]
+
+
 # --------------------------------------------------------------------------- main
 
 def _load(files: Sequence[str]) -> List[Scenario]:
