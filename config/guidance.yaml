@@ -21,7 +21,7 @@
     base_frame: base_link         # body frame id (odometry child frame, body-frame markers)
     max_markers: 5000             # [-] markers used per MarkerArray; the rest are dropped
     future_stamp_tolerance: 1.0   # [s] stamps further ahead of the node clock are rejected
-    velocity_window: 5.0          # [s] window of the obstacle velocity least-squares fit
+    velocity_window: 5.0          # [s] short velocity fit window (a 16 s fit too; the better wins)
     max_obstacle_speed: 15.0      # [m/s] faster obstacle velocity fits are rejected (jumps)
     # --- core knobs (GuidanceParams) ------------------------------------------------------
     design_turn_rate: 0.1         # [rad/s] geometric zones get a boundary curvature radius

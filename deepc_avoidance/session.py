@@ -66,7 +66,7 @@ class SessionParams:
     :ivar max_markers: markers used per MarkerArray (the rest are counted and dropped).
     :ivar max_future_s: stamps further ahead of ``now_s`` are rejected [s].
     :ivar time_jump_s: time going back further than this clears the time-dependent state [s].
-    :ivar velocity_window_s: window of the obstacle velocity fit [s].
+    :ivar velocity_window_s: window of the short obstacle velocity fit [s] (with a 16 s fit).
     :ivar max_obstacle_speed_mps: faster obstacle velocity fits are rejected [m/s].
     """
 

@@ -67,7 +67,8 @@ PARAMETERS: Dict[str, Tuple[Any, str, str, Optional[Tuple[float, float]]]] = {
                     (1, 1000000)),
     'future_stamp_tolerance': (1.0, 'stamps further ahead of the node clock are rejected', 's',
                                (0.0, 3600.0)),
-    'velocity_window': (5.0, 'window of the obstacle velocity least-squares fit', 's',
+    'velocity_window': (5.0, 'window of the short obstacle velocity fit (a 16 s fit is made '
+                        'too; the one with the smaller standard error is used)', 's',
                         (0.1, 600.0)),
     'max_obstacle_speed': (15.0, 'obstacle velocity fits above this are rejected as jumps',
                            'm/s', (0.1, 100.0)),
