@@ -34,9 +34,17 @@ lateral offset e = (x_goal - x_c)/|x_goal - x_c| x (x_veh - x_c) when the zone i
 (from the velocity when e == 0, counter-clockwise side when both are 0) and changes only when the
 vehicle is more than ``side_hysteresis_m`` beyond the axis on the other side. The tangent of
 sector 1 is taken on the remembered side. Memory is cleared by ``reset()`` and when the goal
-moves. A zone that contains the goal never changes side: the vehicle circles it on its boundary
-(goal inside a safety zone: detected, reported, bounded, no oscillation). Field pictures
-(``field``) have no memory: each point uses the side it lies on.
+moves. Field pictures (``field``) have no memory: each point uses the side it lies on.
+
+Goal inside a safety zone (detected, reported, bounded, no oscillation): ``geometric`` leads
+the vehicle to a loiter circle beside the zone (``_loiter_circle``: radius rho_min, the design
+turn radius, L outside the zone at the boundary point nearest the goal) and keeps it there
+(``_loitered``: a circle guidance field, blended in over 1.5 radii so the lines join the circle
+within the design rate). On a circle beside the zone a forward-looking sonar sees the obstacle
+once per orbit, so it is not forgotten; on the zone's own boundary it would stay abeam. When
+another zone comes too close to the circle, and for the other methods, the zone that contains
+the goal keeps its passing side and the vehicle circles it on its boundary. Field pictures do
+not show the loiter (it has a memory: its sense of rotation).
 
 Reference turning rate r (the paper's r, §3): the rate of change of the course setpoint along
 the vehicle's motion on its gradient line, r = |v| d psi / ds, where s is the arc length along G
@@ -97,6 +105,14 @@ PREDICTION_DT_S = 0.5
 GOAL_MOVED_M = 1.0
 """A goal that moves by more than this [m] clears the passing-side memory."""
 
+LOITER_FULL = 1.0
+"""Goal inside a zone: the loiter field is used alone within this many loiter radii of S ..."""
+
+LOITER_REACH = 2.5
+"""... and blended in from this many loiter radii on (smoothstep): over 1.5 radii the lines
+turn from "toward S" onto the circle within the design turn rate (measured: 0.099 rad/s at
+2 m/s and a 20 m radius; a 1.2-1.6 band gave 0.43)."""
+
 
 def validate_params(params: GuidanceParams) -> None:
     """Raise ValueError naming the first invalid field of ``params``."""
@@ -146,6 +162,9 @@ class Guidance:
         self._sides: Dict[str, float] = {}
         self._goal: Optional[Tuple[float, float]] = None
         self._goal_zone_cache: Tuple[Optional[tuple], Optional[str]] = (None, None)
+        self._loiter_cache: Tuple[Optional[tuple], Optional[Tuple[float, float, float]]] = (
+            None, None)
+        self._loiter_circ: Optional[float] = None      # +1 counter-clockwise, -1 clockwise
         self.rebuilds = 0
         """How many times the zones were rebuilt (merging included)."""
 
@@ -176,6 +195,7 @@ class Guidance:
         """Forget the passing sides and the merged groups (time jumped back, new mission)."""
         self._sides.clear()
         self._turn_side = None
+        self._loiter_circ = None
         self._open = self._known_merged = frozenset()
         self._go_on = {}
         self._builder.forget()
@@ -191,6 +211,13 @@ class Guidance:
     def open_zones(self) -> Tuple[str, ...]:
         """Keys of the common zones opened because they formed around the vehicle."""
         return tuple(sorted(self._open))
+
+    @property
+    def loiter_circle(self) -> Optional[Tuple[float, float, float, float]]:
+        """(S_x, S_y, radius, circulation) of the loiter beside a goal zone in use, or None."""
+        if self._loiter_circ is None or self._loiter_cache[1] is None:
+            return None
+        return self._loiter_cache[1] + (self._loiter_circ,)
 
     @property
     def sides(self) -> Dict[str, float]:
@@ -414,6 +441,7 @@ class Guidance:
         if self._goal is None or math.hypot(goal[0] - self._goal[0],
                                             goal[1] - self._goal[1]) > GOAL_MOVED_M:
             self._sides.clear()
+            self._loiter_circ = None
             self._goal = goal
         px, py = float(state.x_m), float(state.y_m)
         vx, vy = float(state.vx_mps), float(state.vy_mps)
@@ -426,8 +454,19 @@ class Guidance:
         if not self._open <= self._go_on.keys():
             self._decide_open(px, py, float(state.yaw_rad), goal)
         exit_goal = self._exit_goal(px, py, [k for k in self._open if not self._go_on[k]])
+        loiter = None
         if exit_goal is not None:
             goal = exit_goal                         # inside an opened common zone: get out
+        elif goal_zone and p.method == 'geometric':
+            loiter = self._loiter_circle(goal)
+            if loiter is not None:                   # goal inside a zone: loiter beside it
+                if self._loiter_circ is None:
+                    cross = (px - loiter[0]) * math.sin(state.yaw_rad) - (
+                        py - loiter[1]) * math.cos(state.yaw_rad)
+                    self._loiter_circ = 1.0 if cross >= 0.0 else -1.0
+                goal = (loiter[0], loiter[1])
+        if loiter is None:
+            self._loiter_circ = None
         sides: Dict[int, float] = {}
 
         def side(i: int) -> float:
@@ -436,15 +475,22 @@ class Guidance:
             return sides[i]
 
         pair = self._nearest_two(px, py) if self._za.rows else None
-        gx, gy, sector, m, d_m = self._evaluate_point(px, py, goal, side, pair)
+
+        def evaluate(x: float, y: float):
+            out = self._evaluate_point(x, y, goal, side, pair)
+            if loiter is None:
+                return out
+            return self._loitered(x, y, out[0], out[1], out[4], loiter) + out[2:]
+
+        gx, gy, sector, m, d_m = evaluate(px, py)
         speed = math.hypot(vx, vy)
         r_raw = 0.0
         if speed > 1e-6:
             # The course along the gradient line through the vehicle: psi(x +- delta G), with
             # the vehicle's two zones (the d_line blend is continuous, so this is exact enough).
             h = FD_STEP_M
-            ax, ay, _, _, _ = self._evaluate_point(px + h * gx, py + h * gy, goal, side, pair)
-            bx, by, _, _, _ = self._evaluate_point(px - h * gx, py - h * gy, goal, side, pair)
+            ax, ay, _, _, _ = evaluate(px + h * gx, py + h * gy)
+            bx, by, _, _, _ = evaluate(px - h * gx, py - h * gy)
             dpsi = math.atan2(bx * ay - by * ax, bx * ax + by * ay)
             r_raw = dpsi / (2.0 * h) * speed
         r = min(max(r_raw, -p.max_turn_rate_radps), p.max_turn_rate_radps)
@@ -539,6 +585,70 @@ class Guidance:
             out = max(self._params.inner_ring_m, 1.0) / n
             return wx + (wx - cx) * out, wy + (wy - cy) * out
         return None
+
+    def _loiter_circle(self, goal: Tuple[float, float]
+                       ) -> Optional[Tuple[float, float, float]]:
+        """Loiter circle (S_x, S_y, radius) [m] beside the zone that contains the goal, or None.
+
+        Radius rho = ``min_curvature_radius_m`` (flown at the design turn rate); centre
+        S = P + (rho + L) n, P the zone's boundary point on the ray from its centre through
+        the goal, n the outward normal there: the circle stays L outside the zone (the zone
+        is convex and the circle lies beyond its tangent line at P), twice the L/2 over which
+        the loiter field fades out before a zone boundary. None when another zone
+        comes within ``LOITER_REACH`` radii of S (the vehicle then loiters on the zone's own
+        boundary, as the field alone does). Cached per goal and build.
+        """
+        cache_key = (goal[0], goal[1], self.rebuilds)
+        if self._loiter_cache[0] == cache_key:
+            return self._loiter_cache[1]
+        result = None
+        key = self.goal_in_zone(goal)
+        if key is not None:
+            p = self._params
+            i = [z.key for z in self._built].index(key)
+            cx, cy, a, b, c, s = self._built_za.rows[i]
+            tx, ty = goal[0] - cx, goal[1] - cy
+            ux, uy = (c * tx + s * ty) / a, (-s * tx + c * ty) / b     # eqs. (10)-(12)
+            n = math.hypot(ux, uy)
+            ux, uy = (ux / n, uy / n) if n > 1e-9 else (1.0, 0.0)
+            bx, by = a * ux, b * uy                                     # boundary, zone frame
+            nx, ny = ux / a, uy / b                                     # outward normal there
+            nn = math.hypot(nx, ny)
+            nx, ny = c * nx / nn - s * ny / nn, s * nx / nn + c * ny / nn
+            rho = p.min_curvature_radius_m
+            out = rho + p.vehicle_length_m
+            sx = cx + c * bx - s * by + out * nx
+            sy = cy + s * bx + c * by + out * ny
+            clear = all(z.key == key or math.hypot(sx - z.cx_m, sy - z.cy_m) - z.a_m
+                        >= LOITER_REACH * rho for z in self._built)
+            if clear:
+                result = (sx, sy, rho)
+        self._loiter_cache = (cache_key, result)
+        return result
+
+    def _loitered(self, px: float, py: float, gx: float, gy: float, d_zone: float,
+                  loiter: Tuple[float, float, float]) -> Tuple[float, float]:
+        """Blend the loiter circle's field into G at a point outside the zones (goal in a zone).
+
+        The circle field (a Lyapunov guidance vector field): course = theta + c (pi/2 +
+        atan((d - rho) / rho)), theta the bearing of the point from S, d its distance, c the
+        circulation: the tangent on the circle, toward S far away, outward at S. It is used
+        alone within ``LOITER_FULL`` radii of S, blended out by ``LOITER_REACH`` radii and over
+        the last L/2 before any zone boundary (``d_zone`` [m], the nearest zone's distance).
+        """
+        sx, sy, rho = loiter
+        dx, dy = px - sx, py - sy
+        d = math.hypot(dx, dy)
+        u = min(max((LOITER_REACH * rho - d) / ((LOITER_REACH - LOITER_FULL) * rho), 0.0), 1.0)
+        margin = 0.5 * self._params.vehicle_length_m
+        w = u * u * (3.0 - 2.0 * u) * min(max(d_zone / margin, 0.0), 1.0)
+        if w <= 0.0 or d < 1e-9:
+            return gx, gy
+        chi = math.atan2(dy, dx) + self._loiter_circ * (0.5 * math.pi + math.atan((d - rho) / rho))
+        wx = w * math.cos(chi) + (1.0 - w) * gx
+        wy = w * math.sin(chi) + (1.0 - w) * gy
+        n = math.hypot(wx, wy)
+        return (wx / n, wy / n) if n > 1e-9 else (gx, gy)
 
     def _turn_direction(self, delta: float, yaw: float, px: float, py: float) -> float:
         """+1 (left) or -1 (right): the shorter turn by ``delta`` unless its circle is worse."""

@@ -156,6 +156,14 @@ def cmd_vel_turn_rate(course_rad: float, yaw_rad: float, turn_rate_radps: float,
     return max(-max_turn_rate_radps, min(max_turn_rate_radps, value))
 
 
+def _loiter_text(circle: Optional[Tuple[float, float, float, float]]) -> str:
+    """Diagnostics text of the loiter beside a goal zone: centre, radius, sense."""
+    if circle is None:
+        return 'none'
+    sense = 'counter-clockwise' if circle[3] > 0 else 'clockwise'
+    return f'centre ({circle[0]:.1f}, {circle[1]:.1f}) m, radius {circle[2]:.1f} m, {sense}'
+
+
 def _output_finite(out: GuidanceOutput) -> bool:
     """Return True if every number of ``out`` is finite."""
     values = (out.gradient_xy[0], out.gradient_xy[1], out.course_rad, out.turn_rate_radps,
@@ -498,6 +506,8 @@ class GuidanceSession:
             'active zone': (out.active_zone or 'none') if out is not None else 'n/a',
             'inside safety zone': str(bool(out and out.inside_zone)).lower(),
             'goal in zone': str(bool(out and out.goal_in_zone)).lower(),
+            'goal loiter circle': _loiter_text(getattr(self.core, 'loiter_circle', None))
+            if state == 'ok' else 'none',
             'odometry age [s]': fmt(age),
             'distance to goal [m]': fmt(distance, 2),
             'compute time per step [us]': fmt(last_us, 1),
@@ -527,7 +537,8 @@ class GuidanceSession:
         elif out is not None and out.inside_zone:
             level, message = WARN, 'inside a safety zone: radial escape'
         elif out is not None and out.goal_in_zone:
-            level, message = WARN, 'goal inside a safety zone'
+            level, message = WARN, 'goal inside a safety zone' + (
+                ': loitering beside it' if values['goal loiter circle'] != 'none' else '')
         else:
             level, message = OK, 'guiding'
         if (level == OK and self._last_reject_s is not None

@@ -219,25 +219,55 @@ def test_thousand_obstacles():
     assert math.hypot(*out.gradient_xy) == pytest.approx(1.0)
 
 
-def test_goal_inside_a_zone_is_reported_and_the_vehicle_loiters_on_the_boundary():
-    g = make('geometric', [Obstacle.circle('1', 200.0, 0.0, 10.0)])
-    goal = (205.0, 0.0)                       # 5 m from the rock: inside the 21.6 m zone
+def _loiter_flight(method, obstacles, goal, t_s=900.0):
+    g = make(method, obstacles)
     v = Vehicle(VehicleParams(max_turn_rate_radps=0.5), x_m=0.0, y_m=3.0)
-    rates, dists = [], []
-    for _ in range(int(900 / 0.1)):
+    rates, xy = [], []
+    for _ in range(int(t_s / 0.1)):
         s = v.state
         out = g.step(VehicleState(s.x_m, s.y_m, s.yaw_rad, s.vx_mps, s.vy_mps), goal)
         assert out.goal_in_zone
         v.step(0.1, course_rad=out.course_rad, turn_rate_ff_radps=out.turn_rate_radps)
         rates.append(out.turn_rate_radps)
-        dists.append(math.hypot(s.x_m - 200.0, s.y_m))
-    late = np.array(dists[-3000:])
-    # Bounded: it circles the zone at its boundary (R = 21.6 m, shaped to 20 m minimum).
-    assert late.min() > 20.0 and late.max() < 24.0
-    # No oscillation: the turn-rate setpoint keeps one sign while loitering.
-    late_r = np.array(rates[-3000:])
-    assert np.all(late_r >= -1e-9) or np.all(late_r <= 1e-9)
-    assert np.abs(late_r).max() > 0.05              # and it does turn around the zone
+        xy.append((s.x_m, s.y_m))
+    return g, np.array(rates), np.array(xy)
+
+
+def test_goal_inside_a_zone_is_reported_and_the_vehicle_loiters_on_a_circle_beside_it():
+    rock = Obstacle.circle('1', 200.0, 0.0, 10.0)         # zone radius 10 + 2 * 5.8 = 21.6 m
+    goal = (205.0, 0.0)                                   # 5 m from the rock: inside the zone
+    g, rates, xy = _loiter_flight('geometric', [rock], goal)
+    # The circle: radius rho = 2 m/s / 0.1 rad/s = 20 m, L = 5.8 m outside the zone at the
+    # boundary point nearest the goal, P = (221.6, 0): S = P + (20 + 5.8) (1, 0).
+    sx, sy, radius, circulation = g.loiter_circle
+    assert (sx, sy, radius) == pytest.approx((247.4, 0.0, 20.0))
+    late = xy[-3000:]
+    to_s = np.hypot(late[:, 0] - sx, late[:, 1] - sy)
+    assert to_s.min() > 18.0 and to_s.max() < 22.0        # on the circle, bounded
+    to_rock = np.hypot(xy[:, 0] - 200.0, xy[:, 1])
+    assert to_rock.min() > 21.6 - 0.05                    # around the zone on the way, never in
+    assert np.hypot(late[:, 0] - 200.0, late[:, 1]).min() > 21.6 + 2.9   # loiter: L/2 clear
+    late_r = rates[-3000:]
+    # No oscillation: one sign; flown at the design rate v / rho = 0.1 rad/s.
+    assert np.all(late_r * circulation >= -1e-9)
+    assert np.abs(late_r).max() <= 0.1 + 1e-3 and np.abs(late_r).mean() > 0.09
+    assert np.abs(rates).max() <= 0.1 + 1e-3              # the way in is flyable as well
+
+
+def test_goal_zone_loiter_falls_back_to_the_zone_boundary_when_the_circle_is_not_clear():
+    # A second rock 60 m beside S: its zone comes within 2.5 loiter radii of S, so there is
+    # no circle; the vehicle is led around the goal's zone as the field alone does, enters
+    # neither zone and stays near the goal.
+    rocks = [Obstacle.circle('1', 200.0, 0.0, 10.0), Obstacle.circle('2', 247.4, 60.0, 5.0)]
+    goal = (205.0, 0.0)
+    g, rates, xy = _loiter_flight('geometric', rocks, goal)
+    assert g.loiter_circle is None
+    # (measured 0.4 m in at most, where the second zone's field blends in; far from the rock)
+    assert np.hypot(xy[:, 0] - 200.0, xy[:, 1]).min() > 21.6 - 1.0
+    assert np.hypot(xy[:, 0] - 247.4, xy[:, 1] - 60.0).min() > 20.0 - 0.05
+    late = xy[-3000:]
+    assert np.hypot(late[:, 0] - goal[0], late[:, 1] - goal[1]).max() < 80.0
+    assert np.all(np.isfinite(rates))
 
 
 def fly(method, obstacles, start, goal, *, vehicle_rate=0.5, dt=0.1, t_max=800.0):

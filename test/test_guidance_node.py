@@ -293,6 +293,18 @@ def test_zone_markers_draw_ellipses_rings_and_the_nearest_zones_only():
     assert goal.scale.x == 10.0
 
 
+def test_the_loiter_circle_is_drawn_and_removed_once():
+    stamp = messages.time_from_s(1.0)
+    arr = messages.vehicle_markers(stamp=stamp, world_frame='map', goal_xy=(205.0, 0.0),
+                                   loiter=(247.4, 0.0, 20.0))
+    circle = [m for m in arr.markers if m.ns == 'goal_loiter'][0]
+    assert circle.type == Marker.LINE_STRIP and circle.action == Marker.ADD
+    assert all(math.hypot(p.x - 247.4, p.y) == pytest.approx(20.0) for p in circle.points)
+    gone = messages.vehicle_markers(stamp=stamp, world_frame='map', delete_loiter=True)
+    assert [(m.ns, m.id, m.action) for m in gone.markers] == [('goal_loiter', 0, Marker.DELETE)]
+    assert not messages.vehicle_markers(stamp=stamp, world_frame='map').markers
+
+
 @pytest.mark.integration
 def test_help_lists_the_parameters_and_exits_zero():
     exe = find_executable()

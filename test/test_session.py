@@ -327,3 +327,19 @@ def test_garbage_never_crashes_nor_yields_non_finite_output(events):
             assert all(math.isfinite(v) for v in (*o.gradient_xy, o.course_rad,
                                                   o.turn_rate_radps))
         s.diagnostics(now)
+
+
+def test_goal_inside_a_zone_diagnostics_name_the_loiter_circle():
+    s = make('geometric')
+    s.push_markers([rock(0.5, 200.0, 0.0, 10.0)], 0.5)
+    s.push_goal(GoalSample(0.5, 205.0, 0.0), 0.5)            # inside the 21.6 m zone
+    s.push_odom(OdomSample(1.0, 0.0, 3.0, 0.0, 2.0, 0.0), 1.0)
+    out = s.tick(1.0).output
+    assert out.goal_in_zone
+    level, message, values = s.diagnostics(1.0)
+    assert level == WARN and message == 'goal inside a safety zone: loitering beside it'
+    # S = (200 + 21.6 + 20 + 5.8, 0): the circle 5.8 m outside the zone, 20 m radius.
+    assert values['goal loiter circle'].startswith('centre (247.4, 0.0) m, radius 20.0 m')
+    s.push_goal(GoalSample(1.0, 300.0, 50.0), 1.0)           # a free goal: no loiter
+    s.tick(1.0)
+    assert s.diagnostics(1.0)[2]['goal loiter circle'] == 'none'

@@ -167,6 +167,7 @@ class GuidanceNode(Node):
         self._last_markers_s: Optional[float] = None
         self._zones_drawn_s: Optional[float] = None
         self._drawn_zones: tuple = ()
+        self._loiter_drawn = False
         self._drawn_key: Tuple[str, float] = ('', 0.0)
         self._rejected_total = 0
         self._timer = self.create_timer(1.0 / params.rate_hz, self._on_timer)
@@ -321,10 +322,14 @@ class GuidanceNode(Node):
         p = self.session.params
         goal = self.session.goal
         zones = self.session.zones
+        circle = getattr(self.session.core, 'loiter_circle', None)
+        loiter = circle[:3] if circle is not None else None
         common = {'stamp': messages.time_from_s(now_s), 'world_frame': p.world_frame,
                   'vehicle_xy': vehicle_xy, 'gradient_xy': gradient_xy,
                   'goal_xy': (goal.x_m, goal.y_m) if goal else None,
-                  'goal_tolerance_m': p.goal_tolerance_m}
+                  'goal_tolerance_m': p.goal_tolerance_m, 'loiter': loiter,
+                  'delete_loiter': self._loiter_drawn and loiter is None}
+        self._loiter_drawn = loiter is not None
         # Zones are redrawn only when they change (or every ZONES_REDRAW_S for late joiners);
         # otherwise only the arrow and the goal are replaced.
         if ((zones is not self._drawn_zones and zones != self._drawn_zones)

@@ -145,14 +145,17 @@ def zone_markers(zones: Sequence[SafetyZone], *, method: str, ring_width_m: floa
                  world_frame: str, vehicle_xy: Optional[Tuple[float, float]] = None,
                  gradient_xy: Optional[Tuple[float, float]] = None,
                  goal_xy: Optional[Tuple[float, float]] = None,
-                 goal_tolerance_m: float = 0.0) -> MarkerArray:
+                 goal_tolerance_m: float = 0.0,
+                 loiter: Optional[Tuple[float, float, float]] = None,
+                 delete_loiter: bool = False) -> MarkerArray:
     """
     Build the MarkerArray of ``guidance/markers`` (replaces everything previously drawn).
 
     Namespaces: ``safety_zones`` (single zones, after deformation and shaping), ``merged_zones``
     (common zones of overlapping groups, §2.6) and ``member_zones`` (their members, thin),
     ``blending_rings`` (far edge of each zone's blending ring), ``gradient`` (arrow of G at the
-    vehicle), ``goal`` (disc of radius goal_tolerance).
+    vehicle), ``goal`` (disc of radius goal_tolerance), ``goal_loiter`` (the loiter circle beside
+    a zone that contains the goal, when there is one).
     """
     out = MarkerArray()
     clear = Marker()
@@ -189,7 +192,7 @@ def zone_markers(zones: Sequence[SafetyZone], *, method: str, ring_width_m: floa
                 _color(1.0, 0.9, 0.2, 0.6)))
     for m in vehicle_markers(stamp=stamp, world_frame=world_frame, vehicle_xy=vehicle_xy,
                              gradient_xy=gradient_xy, goal_xy=goal_xy,
-                             goal_tolerance_m=goal_tolerance_m).markers:
+                             goal_tolerance_m=goal_tolerance_m, loiter=loiter).markers:
         out.markers.append(m)
     return out
 
@@ -198,13 +201,28 @@ def vehicle_markers(*, stamp: Time, world_frame: str,
                     vehicle_xy: Optional[Tuple[float, float]] = None,
                     gradient_xy: Optional[Tuple[float, float]] = None,
                     goal_xy: Optional[Tuple[float, float]] = None,
-                    goal_tolerance_m: float = 0.0) -> MarkerArray:
+                    goal_tolerance_m: float = 0.0,
+                    loiter: Optional[Tuple[float, float, float]] = None,
+                    delete_loiter: bool = False) -> MarkerArray:
     """
-    Build the markers that change every step: the gradient arrow and the goal disc.
+    Build the markers that change every step: the gradient arrow, the goal disc and the loiter.
 
     They replace (same ns/id) the ones of the last ``zone_markers`` without redrawing the zones.
+    ``loiter`` = (centre x, centre y, radius) [m] of the circle the vehicle loiters on beside a
+    goal zone (ns ``goal_loiter``); ``delete_loiter`` removes a circle drawn before.
     """
     out = MarkerArray()
+    if loiter is not None:
+        circle = _line_strip('goal_loiter', 0, stamp, world_frame, ellipse_points(
+            loiter[0], loiter[1], loiter[2], loiter[2], 0.0), 0.3, _color(0.1, 0.9, 0.2, 0.8))
+        if circle is not None:
+            out.markers.append(circle)
+    elif delete_loiter:
+        gone = Marker()
+        gone.header.stamp = stamp
+        gone.header.frame_id = world_frame
+        gone.ns, gone.id, gone.action = 'goal_loiter', 0, Marker.DELETE
+        out.markers.append(gone)
     if vehicle_xy is not None and gradient_xy is not None:
         x0, y0 = vehicle_xy
         x1, y1 = x0 + ARROW_LENGTH_M * gradient_xy[0], y0 + ARROW_LENGTH_M * gradient_xy[1]
