@@ -114,6 +114,26 @@ turn from "toward S" onto the circle within the design turn rate (measured: 0.09
 2 m/s and a 20 m radius; a 1.2-1.6 band gave 0.43)."""
 
 
+def _boundary_point(row: Tuple[float, ...], x: float, y: float
+                    ) -> Tuple[float, float, float, float, float]:
+    """Boundary point of a zone on the ray from its centre through (x, y), world frame.
+
+    ``row`` is a ``ZoneArrays`` row (cx, cy, a, b, cos, sin). Returns (P_x, P_y, n_x, n_y, rho):
+    P [m], the unit outward normal n there, and rho = |display-space position| of (x, y)
+    (< 1: inside the zone). At the centre the ray is taken along the zone's a axis.
+    """
+    cx, cy, a, b, c, s = row
+    tx, ty = x - cx, y - cy
+    ux, uy = (c * tx + s * ty) / a, (-s * tx + c * ty) / b             # eqs. (10)-(12)
+    rho = math.hypot(ux, uy)
+    ux, uy = (ux / rho, uy / rho) if rho > 1e-9 else (1.0, 0.0)
+    bx, by = a * ux, b * uy                                             # boundary, zone frame
+    nx, ny = ux / a, uy / b                                             # normal, zone frame
+    nn = math.hypot(nx, ny)
+    return (cx + c * bx - s * by, cy + s * bx + c * by,                 # eqs. (13)-(14)
+            (c * nx - s * ny) / nn, (s * nx + c * ny) / nn, rho)
+
+
 def validate_params(params: GuidanceParams) -> None:
     """Raise ValueError naming the first invalid field of ``params``."""
     if params.method not in BENCHMARK_METHODS:
@@ -571,16 +591,10 @@ class Guidance:
         for z, row in self._built_merged:
             if z.key not in exits:
                 continue
-            cx, cy, a, b, c, s = row
-            tx, ty = px - cx, py - cy
-            ux, uy = (c * tx + s * ty) / a, (-s * tx + c * ty) / b     # eqs. (10)-(12)
-            rho = math.hypot(ux, uy)
+            wx, wy, _, _, rho = _boundary_point(row, px, py)
             if rho >= 1.0:
                 continue
-            if rho < 1e-9:
-                ux, uy, rho = 1.0, 0.0, 1.0
-            bx, by = a * ux / rho, b * uy / rho                         # boundary, zone frame
-            wx, wy = cx + c * bx - s * by, cy + s * bx + c * by         # eqs. (13)-(14)
+            cx, cy = row[0], row[1]
             n = math.hypot(wx - cx, wy - cy)
             out = max(self._params.inner_ring_m, 1.0) / n
             return wx + (wx - cx) * out, wy + (wy - cy) * out
@@ -606,22 +620,15 @@ class Guidance:
         if key is not None:
             p = self._params
             i = [z.key for z in self._built].index(key)
-            cx, cy, a, b, c, s = self._built_za.rows[i]
-            tx, ty = goal[0] - cx, goal[1] - cy
-            ux, uy = (c * tx + s * ty) / a, (-s * tx + c * ty) / b     # eqs. (10)-(12)
-            n = math.hypot(ux, uy)
-            ux, uy = (ux / n, uy / n) if n > 1e-9 else (1.0, 0.0)
-            bx, by = a * ux, b * uy                                     # boundary, zone frame
-            nx, ny = ux / a, uy / b                                     # outward normal there
-            nn = math.hypot(nx, ny)
-            nx, ny = c * nx / nn - s * ny / nn, s * nx / nn + c * ny / nn
+            za = self._built_za
+            px_, py_, nx, ny, _ = _boundary_point(za.rows[i], goal[0], goal[1])
             rho = p.min_curvature_radius_m
             out = rho + p.vehicle_length_m
-            sx = cx + c * bx - s * by + out * nx
-            sy = cy + s * bx + c * by + out * ny
-            clear = all(z.key == key or math.hypot(sx - z.cx_m, sy - z.cy_m) - z.a_m
-                        >= LOITER_REACH * rho for z in self._built)
-            if clear:
+            sx, sy = px_ + out * nx, py_ + out * ny
+            # Every other zone at least LOITER_REACH radii away (centre distance - semi-major).
+            gap = np.hypot(za.centre[:, 0] - sx, za.centre[:, 1] - sy) - za.a
+            gap[i] = np.inf
+            if float(np.min(gap)) >= LOITER_REACH * rho:
                 result = (sx, sy, rho)
         self._loiter_cache = (cache_key, result)
         return result

@@ -83,7 +83,7 @@ class ObstacleTracker:
         :param obstacle_memory_s: forget a lifetime-0 obstacle not refreshed for this long [s].
         :param velocity_window_s: detections used for the short velocity fit [s].
         :param long_velocity_window_s: detections kept for the long velocity fit [s] (at most
-            ``max_history`` of them).
+            ``max_history`` of them; never fewer seconds than ``velocity_window_s``).
         :param min_velocity_span_s: the fit needs detections spanning at least this long [s].
         :param max_obstacle_speed_mps: faster fits are rejected as jumps [m/s].
         :param odom_history_s: odometry kept for placing body-frame markers [s].
@@ -93,7 +93,7 @@ class ObstacleTracker:
         """
         self.obstacle_memory_s = float(obstacle_memory_s)
         self.velocity_window_s = float(velocity_window_s)
-        self.long_velocity_window_s = max(float(long_velocity_window_s), self.velocity_window_s)
+        self.long_velocity_window_s = float(long_velocity_window_s)
         self.min_velocity_span_s = float(min_velocity_span_s)
         self.max_obstacle_speed_mps = float(max_obstacle_speed_mps)
         self.odom_history_s = float(odom_history_s)
@@ -243,9 +243,10 @@ class ObstacleTracker:
         start = 0
         while start < len(history) - 1 and history[start][0] < t_latest - self.velocity_window_s:
             start += 1
-        best = self._fit(list(history)[start:])
+        points = list(history)
+        best = self._fit(points[start:])
         if start > 0:
-            long_fit = self._fit(list(history))
+            long_fit = self._fit(points)
             if long_fit is not None and (best is None or long_fit[5] < best[5]):
                 best = long_fit
         return latest if best is None else best[:5]

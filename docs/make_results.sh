@@ -88,9 +88,8 @@ echo "== perf" >&2
 echo "== RESULTS.md and the README's results block" >&2
 "$PY" -c 'import sys
 from deepc_avoidance.cli.benchmark import results_report
-sys.stdout.write(results_report(sys.argv[1], mc_seeds=int(sys.argv[2]), mc_seed0=int(sys.argv[3]),
-                                revision=sys.argv[4]))
-' "$OUT" "$MC_SEEDS" "$MC_SEED0" "$REV" > "$TMP/RESULTS.md"
+sys.stdout.write(results_report(sys.argv[1], mc_seeds=int(sys.argv[2]), mc_seed0=int(sys.argv[3])))
+' "$OUT" "$MC_SEEDS" "$MC_SEED0" > "$TMP/RESULTS.md"
 
 "$PY" -c 'import sys
 from deepc_avoidance.cli.benchmark import readme_results, splice_readme

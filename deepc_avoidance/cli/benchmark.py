@@ -754,13 +754,25 @@ def perf_section(rows: Sequence[Dict[str, Any]]) -> List[str]:
     return lines
 
 
+def _read_revision(directory: str) -> str:
+    """Return the source revision ``make results`` measured (``revision.txt``), or ''."""
+    path = os.path.join(directory, 'revision.txt')
+    if not os.path.exists(path):
+        return ''
+    with open(path, encoding='utf-8') as f:
+        return f.read().strip()
+
+
 def results_report(directory: str, *, mc_seeds: int, mc_seed0: int = 0,
-                   revision: str = '') -> str:
+                   revision: Optional[str] = None) -> str:
     """
     Return docs/RESULTS.md from the files ``docs/make_results.sh`` wrote into ``directory``.
 
     Every number and verdict is computed from those files; nothing is typed in by hand.
+    ``revision`` defaults to the directory's ``revision.txt``.
     """
+    if revision is None:
+        revision = _read_revision(directory)
     paper = _read_json(directory, 'paper.json')
     library = _read_json(directory, 'library.json')
     axis = _read_json(directory, 'axis.json')
@@ -845,11 +857,7 @@ def readme_results(directory: str) -> str:
     axis = _read_json(directory, 'axis.json')
     mc = _read_json(directory, 'montecarlo.json')
     perf = _read_json(directory, 'perf.json')
-    revision = ''
-    path = os.path.join(directory, 'revision.txt')
-    if os.path.exists(path):
-        with open(path, encoding='utf-8') as f:
-            revision = f.read().strip()
+    revision = _read_revision(directory)
     n_mc = len({r['scenario'] for r in mc})
     seeds = [r['seed'] for r in mc if r.get('seed') is not None]
     mc_seed0 = min(seeds, default=0)

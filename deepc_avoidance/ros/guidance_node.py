@@ -327,8 +327,8 @@ class GuidanceNode(Node):
         common = {'stamp': messages.time_from_s(now_s), 'world_frame': p.world_frame,
                   'vehicle_xy': vehicle_xy, 'gradient_xy': gradient_xy,
                   'goal_xy': (goal.x_m, goal.y_m) if goal else None,
-                  'goal_tolerance_m': p.goal_tolerance_m, 'loiter': loiter,
-                  'delete_loiter': self._loiter_drawn and loiter is None}
+                  'goal_tolerance_m': p.goal_tolerance_m, 'loiter': loiter}
+        delete_loiter = self._loiter_drawn and loiter is None
         self._loiter_drawn = loiter is not None
         # Zones are redrawn only when they change (or every ZONES_REDRAW_S for late joiners);
         # otherwise only the arrow and the goal are replaced.
@@ -343,7 +343,8 @@ class GuidanceNode(Node):
                 zones, method=p.guidance.method, ring_width_m=self._ring_m(p.guidance),
                 **common))
         else:
-            self.pub_markers.publish(messages.vehicle_markers(**common))
+            self.pub_markers.publish(messages.vehicle_markers(**common,
+                                                              delete_loiter=delete_loiter))
 
     @staticmethod
     def _ring_m(g: GuidanceParams) -> float:

@@ -146,8 +146,7 @@ def zone_markers(zones: Sequence[SafetyZone], *, method: str, ring_width_m: floa
                  gradient_xy: Optional[Tuple[float, float]] = None,
                  goal_xy: Optional[Tuple[float, float]] = None,
                  goal_tolerance_m: float = 0.0,
-                 loiter: Optional[Tuple[float, float, float]] = None,
-                 delete_loiter: bool = False) -> MarkerArray:
+                 loiter: Optional[Tuple[float, float, float]] = None) -> MarkerArray:
     """
     Build the MarkerArray of ``guidance/markers`` (replaces everything previously drawn).
 
