@@ -5,6 +5,12 @@ Obstacle memory with RViz marker semantics and velocity estimation (no rclpy).
 world-frame ``Obstacle`` values the guidance core works on:
 
 * ADD/MODIFY inserts or updates an identity (``ns/id``), DELETE removes it, DELETEALL removes all.
+  A publisher that sends DELETEALL followed by its complete list in every message (the common way
+  to keep RViz free of stale markers) must get the same velocities as one that sends ADD only:
+  DELETEALL therefore retires the tracks instead of destroying them. A retired track is not an
+  obstacle any more (RViz semantics: an identity not re-added is gone), but an identity re-added
+  within ``relist_window_s`` of its retirement (in the same message, or in the next list after
+  a detection dropped out) continues its track with its history and velocity estimate.
 * ``lifetime_s > 0``: the obstacle expires ``lifetime_s`` after it was last received;
   ``lifetime_s == 0``: it is kept until deleted or until it has not been refreshed for
   ``obstacle_memory_s`` (the sonar sees only a sector ahead, obstacles that leave its view must
@@ -57,6 +63,10 @@ JUMP_SLACK_M = 5.0
 STAMP_EPS_S = 1e-6
 """Two detections closer in time than this are the same sample [s]."""
 
+RELIST_WINDOW_S = 2.0
+"""Default: a track retired by DELETEALL continues if re-added within this long [s] (four
+periods of a 2 Hz sonar: a detection lost in one list and back in a later one keeps its track)."""
+
 
 @dataclass
 class _Track:
@@ -76,7 +86,7 @@ class ObstacleTracker:
                  long_velocity_window_s: float = 16.0, min_velocity_span_s: float = 0.9,
                  max_obstacle_speed_mps: float = 15.0,
                  odom_history_s: float = 10.0, max_odom_gap_s: float = 1.0,
-                 max_history: int = 32) -> None:
+                 max_history: int = 32, relist_window_s: float = RELIST_WINDOW_S) -> None:
         """
         Create an empty tracker.
 
@@ -90,6 +100,8 @@ class ObstacleTracker:
         :param max_odom_gap_s: a body-frame marker farther than this in time from every odometry
             sample is rejected (``'no_odom_at_stamp'``) [s].
         :param max_history: most detections kept per identity.
+        :param relist_window_s: a track retired by DELETEALL continues when its identity is
+            re-added within this long [s]; 0 = only in the same message.
         """
         self.obstacle_memory_s = float(obstacle_memory_s)
         self.velocity_window_s = float(velocity_window_s)
@@ -99,11 +111,14 @@ class ObstacleTracker:
         self.odom_history_s = float(odom_history_s)
         self.max_odom_gap_s = float(max_odom_gap_s)
         self.max_history = max(2, int(max_history))
+        self.relist_window_s = max(0.0, float(relist_window_s))
         self.counters: Counter = Counter()
         self._tracks: Dict[str, _Track] = {}
+        self._retired: Dict[str, Tuple[float, _Track]] = {}   # key -> (retired at [s], track)
         self._odom_t: List[float] = []
         self._odom: List[OdomSample] = []
         self._cache: Optional[Tuple[Obstacle, ...]] = None
+        self._last: Tuple[Obstacle, ...] = ()      # the tuple last returned by obstacles()
 
     # -- odometry history -------------------------------------------------------------------
 
@@ -158,12 +173,11 @@ class ObstacleTracker:
         seen = set()
         for update in updates:
             if update.action == 'deleteall':
-                if self._tracks:
-                    self._tracks.clear()
-                    self._cache = None
+                self._retire_all(now_s)
                 seen.clear()
                 continue
             if update.action == 'delete':
+                self._retired.pop(update.key, None)
                 if self._tracks.pop(update.key, None) is not None:
                     self._cache = None
                 continue
@@ -174,6 +188,22 @@ class ObstacleTracker:
             if reason:
                 rejected.append(reason)
         return rejected
+
+    def _retire_all(self, now_s: float) -> None:
+        """DELETEALL: every live track leaves the obstacle list but may be re-added (relist)."""
+        for key, track in self._tracks.items():
+            self._retired[key] = (now_s, track)
+        if self._tracks:
+            self._tracks.clear()
+            self._cache = None
+
+    def _revive(self, key: str, now_s: float) -> Optional[_Track]:
+        """Return the retired track of ``key`` if it was retired within the relist window."""
+        entry = self._retired.pop(key, None)
+        if entry is None or now_s - entry[0] > self.relist_window_s:
+            return None
+        self.counters['relisted'] += 1
+        return entry[1]
 
     def _add(self, update: MarkerUpdate, now_s: float) -> Optional[str]:
         """Insert or update one identity; return a rejection reason or None."""
@@ -186,6 +216,11 @@ class ObstacleTracker:
             x_m, y_m = body_to_world(pose, x_m, y_m)
             yaw = wrap_angle(yaw + pose[2])
         track = self._tracks.get(update.key)
+        if track is None and self._retired:
+            track = self._revive(update.key, now_s)
+            if track is not None:
+                self._tracks[update.key] = track
+                self._cache = None
         if track is not None and track.history and stamp_s < track.history[-1][0] - STAMP_EPS_S:
             return 'out_of_order'
         if track is None:
@@ -314,16 +349,22 @@ class ObstacleTracker:
             self.counters['expired'] += 1
         if expired:
             self._cache = None
+        if self._retired:
+            self._retired = {key: entry for key, entry in self._retired.items()
+                             if now_s - entry[0] <= self.relist_window_s}
 
     def obstacles(self, now_s: float) -> Tuple[Obstacle, ...]:
         """
         Return the tracked obstacles at ``now_s`` (world frame), sorted by key.
 
-        The same tuple object is returned as long as nothing changed.
+        The same tuple object is returned as long as nothing changed (also when a DELETEALL
+        and the re-added complete list left every obstacle as it was).
         """
         self.expire(now_s)
         if self._cache is None:
-            self._cache = tuple(self._tracks[key].obstacle for key in sorted(self._tracks))
+            fresh = tuple(self._tracks[key].obstacle for key in sorted(self._tracks))
+            self._cache = fresh if fresh != self._last else self._last
+            self._last = self._cache
         return self._cache
 
     def __len__(self) -> int:
@@ -333,6 +374,7 @@ class ObstacleTracker:
     def clear(self) -> None:
         """Forget every obstacle and the odometry history (time jumped backwards)."""
         self._tracks.clear()
+        self._retired.clear()
         self._odom_t.clear()
         self._odom.clear()
         self._cache = None

@@ -168,3 +168,35 @@ def test_sim_vehicle_refuses_a_bad_scenario_with_one_line(tmp_path):
                           capture_output=True, text=True, timeout=30.0)
     assert proc.returncode == 2
     assert 'vehicle.speed' in proc.stderr
+
+
+def _with_list_style(tmp_path, name, vy_mps, list_style):
+    """Write the library crossing mover at vy_mps, its sonar publishing in list_style."""
+    import yaml
+    raw = yaml.safe_load(open(os.path.join(SCENARIOS, 'crossing_mover.yaml')))
+    raw['name'] = name
+    raw['obstacles'][0]['vy'] = vy_mps
+    raw['sonar']['list_style'] = list_style
+    path = tmp_path / (name + '.yaml')
+    path.write_text(yaml.safe_dump(raw))
+    return str(path)
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize('vy_mps, domain_id', [(1.0, 47), (1.2, 48)])
+def test_deleteall_publisher_flies_like_an_add_only_one_over_dds(tmp_path, vy_mps, domain_id):
+    """Issue 15: DELETEALL + complete list must not turn movers into static rocks."""
+    rows = {}
+    for style in ('add', 'deleteall'):
+        scenario = _with_list_style(tmp_path, f'crossing_{style}', vy_mps, style)
+        summary = tmp_path / f'{style}.json'
+        proc = _closed_loop(['--scenario', scenario, '--summary', str(summary),
+                             '--real-time-factor', str(RTF)], domain_id)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        rows[style] = json.loads(summary.read_text())
+    for row in rows.values():
+        assert row['reached'] and not row['collision'], row
+    # Over DDS the two runs are not bit-identical (message timing), but the same encounter:
+    # with the velocities lost (the defect) the clearance fell from 12.5 to 7.0 m at 1.0 m/s
+    # and from 7.4 to 3.3 m at 1.2 m/s offline.
+    assert abs(rows['add']['min_clearance'] - rows['deleteall']['min_clearance']) <= 0.5, rows

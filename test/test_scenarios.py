@@ -83,6 +83,8 @@ def test_ellipse_is_normalised_and_time_varying_current():
     ({'sonar': {'fov_deg': 400.0}}, 'sonar.fov_deg'),
     ({'sonar': {'dropout': 1.0}}, 'sonar.dropout'),
     ({'sonar': {'rate': 2.0}}, 'sonar.rate'),
+    ({'sonar': {'list_style': 'replace'}}, 'sonar.list_style'),
+    ({'sonar': {'memory': 0.0}}, 'sonar.memory'),
     ({'max_time': 0}, 'max_time'),
     ({'expect': {'reached': 'yes'}}, 'expect.reached'),
 ])

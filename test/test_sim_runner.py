@@ -79,3 +79,19 @@ def test_bad_arguments_are_refused():
         run_offline(s, 'geometric', dt_s=0.0)
     with pytest.raises(ValueError, match='no_such_field'):
         run_offline(s, 'geometric', guidance_overrides={'no_such_field': 1.0})
+
+
+@pytest.mark.parametrize('name, frame', [
+    ('crossing_mover', 'world'), ('crossing_mover', 'body'), ('noisy_sonar', 'body'),
+    ('overtaking_mover', 'world')])
+def test_deleteall_and_add_only_publishers_fly_the_same_run(name, frame):
+    """The same detections published as ADD only or as DELETEALL + complete list: same run."""
+    s = _load(name)
+    relisted = replace(s, sonar=replace(s.sonar, list_style='deleteall'))
+    a = run_offline(s, 'geometric', sonar_frame=frame)
+    b = run_offline(relisted, 'geometric', sonar_frame=frame)
+    assert a.detections == b.detections > 0
+    assert len(a.x_m) == len(b.x_m)
+    assert max(abs(p - q) for p, q in zip(a.x_m + a.y_m, b.x_m + b.y_m)) < 1e-6
+    assert (a.row['reached'], a.row['collision']) == (b.row['reached'], b.row['collision'])
+    assert b.row['min_clearance'] == pytest.approx(a.row['min_clearance'], abs=1e-6)

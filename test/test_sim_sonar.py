@@ -102,3 +102,35 @@ def test_ping_rate():
             sonar.ping(t, [], 0.0, 0.0, 0.0)
             pings += 1
     assert pings == 21
+
+
+def test_deleteall_list_style_publishes_deleteall_then_the_complete_list():
+    """Same detections as ADD-only; out-of-view obstacles re-sent unchanged until memory."""
+    add_spec = SonarSpec(range_m=200.0, fov_deg=120.0, noise_std_m=1.0, dropout=0.3,
+                         memory_s=3.0)
+    full_spec = SonarSpec(range_m=200.0, fov_deg=120.0, noise_std_m=1.0, dropout=0.3,
+                          list_style='deleteall', memory_s=3.0)
+    add_only, full = Sonar(add_spec, seed=5), Sonar(full_spec, seed=5)
+    ahead = [_circle(1, 100.0, 0.0, 5.0), _circle(2, 120.0, 40.0, 5.0)]
+    latest = {}
+    for k in range(40):
+        t = k * 0.5
+        # the vehicle turns away (yaw pi) from t = 10 s: nothing is in view afterwards
+        yaw = 0.0 if t < 10.0 else math.pi
+        fresh = add_only.ping(t, ahead, 0.0, 0.0, yaw, frame='body')
+        listed = full.ping(t, ahead, 0.0, 0.0, yaw, frame='body')
+        assert listed[0].action == 'deleteall'
+        assert listed[1:1 + len(fresh)] == fresh          # identical detections, same order
+        for det in fresh:
+            latest[det.marker_id] = (t, det)
+        resent = listed[1 + len(fresh):]
+        for det in resent:
+            seen_t, _ = latest[det.marker_id]
+            assert det.frame == 'world' and det.stamp_s == seen_t and det.action == 'add'
+            assert 0.0 < t - seen_t <= 3.0
+        expected = {oid for oid, (seen_t, _) in latest.items()
+                    if t - seen_t <= 3.0} - {d.marker_id for d in fresh}
+        assert {d.marker_id for d in resent} == expected
+    assert len(listed) == 1                                # memory ran out: DELETEALL alone
+    fields = marker_fields(listed[0], 'map')
+    assert fields['action'] == 3

@@ -291,3 +291,89 @@ def test_a_mover_that_turns_is_followed_by_the_short_fit():
             assert o.y_m == pytest.approx(9.0, abs=1.0)
     o = tracker.obstacles(30.0)[0]
     assert o.vy_mps == pytest.approx(1.5, abs=0.15) and abs(o.vx_mps) < 0.15
+
+
+DELETEALL = MarkerUpdate('', 'deleteall', 0.0, 'world')
+
+
+def _mover_lists(t_end_s=12.0, period_s=0.5):
+    """Exact detections of two movers and a rock, one list per sonar ping."""
+    out = []
+    for k in range(int(t_end_s / period_s) + 1):
+        t = k * period_s
+        out.append((t, [add('s/1', t, 100.0 + 1.2 * t, -50.0 + 0.8 * t),
+                        add('s/2', t, 300.0, 20.0 - 1.0 * t, radius_m=12.0),
+                        add('s/3', t, 40.0, 40.0)]))
+    return out
+
+
+def _velocities(tracker, t_s):
+    return {o.key: (o.x_m, o.y_m, o.vx_mps, o.vy_mps) for o in tracker.obstacles(t_s)}
+
+
+def test_deleteall_then_the_complete_list_keeps_every_track_and_velocity():
+    """DELETEALL + full list (RViz-friendly publishers) == ADD only, to 1e-9, every ping."""
+    add_only, relisted = ObstacleTracker(), ObstacleTracker()
+    for t, updates in _mover_lists():
+        add_only.apply(updates, t)
+        relisted.apply([DELETEALL] + updates, t)
+        a, b = _velocities(add_only, t), _velocities(relisted, t)
+        assert a.keys() == b.keys() == {'s/1', 's/2', 's/3'}
+        for key in a:
+            assert a[key] == pytest.approx(b[key], abs=1e-9, rel=0.0)
+    # the movers really have their velocities (exact detections: the fit is exact)
+    final = _velocities(relisted, 12.0)
+    assert final['s/1'][2:] == pytest.approx((1.2, 0.8), abs=1e-9)
+    assert final['s/2'][2:] == pytest.approx((0.0, -1.0), abs=1e-9)
+    assert final['s/3'][2:] == (0.0, 0.0)
+    assert relisted.counters['relisted'] == 3 * 24
+
+
+def test_deleteall_tuple_stays_identical_when_the_list_is_unchanged():
+    tracker = ObstacleTracker()
+    tracker.apply([add('s/1', 1.0, 10.0), add('s/2', 1.0, 40.0)], 1.0)
+    first = tracker.obstacles(1.0)
+    tracker.apply([DELETEALL, add('s/1', 1.0, 10.0), add('s/2', 1.0, 40.0)], 1.5)
+    assert tracker.obstacles(1.5) is first     # the core's zone cache is not rebuilt
+
+
+def test_deleteall_without_re_add_removes_everything():
+    tracker = ObstacleTracker(relist_window_s=2.0)
+    tracker.apply([add('s/1', 1.0, 10.0), add('s/2', 1.0, 40.0)], 1.0)
+    tracker.apply([DELETEALL], 1.5)
+    assert tracker.obstacles(1.5) == () and len(tracker) == 0
+    assert tracker.obstacles(10.0) == ()        # a retired track never comes back by itself
+
+
+def test_a_detection_lost_from_one_list_continues_its_track_in_the_next():
+    """A dropout between two complete lists: within the relist window the history survives."""
+    lists = _mover_lists(6.0)
+    add_only, relisted = ObstacleTracker(), ObstacleTracker(relist_window_s=2.0)
+    for t, updates in lists:
+        dropped = [u for u in updates if not (u.key == 's/1' and t in (3.0, 3.5))]
+        add_only.apply(dropped, t)
+        relisted.apply([DELETEALL] + dropped, t)
+        if t in (3.0, 3.5):
+            assert 's/1' not in _velocities(relisted, t)       # RViz: not in the list = gone
+    assert _velocities(relisted, 6.0)['s/1'] == pytest.approx(
+        _velocities(add_only, 6.0)['s/1'], abs=1e-9)
+
+
+def test_re_add_after_the_relist_window_starts_a_new_track():
+    tracker = ObstacleTracker(relist_window_s=1.0)
+    for t in (0.0, 0.5, 1.0, 1.5, 2.0):
+        tracker.apply([add('s/1', t, 2.0 * t)], t)
+    assert tracker.obstacles(2.0)[0].vx_mps == pytest.approx(2.0)
+    tracker.apply([DELETEALL], 2.5)
+    tracker.apply([add('s/1', 4.0, 8.0)], 4.0)                # 1.5 s after: a new identity
+    (obstacle,) = tracker.obstacles(4.0)
+    assert (obstacle.x_m, obstacle.vx_mps) == (8.0, 0.0)
+
+
+def test_delete_is_final_even_within_the_relist_window():
+    tracker = ObstacleTracker()
+    for t in (0.0, 0.5, 1.0, 1.5):
+        tracker.apply([add('s/1', t, 2.0 * t)], t)
+    tracker.apply([DELETEALL, MarkerUpdate('s/1', 'delete', 2.0, 'world')], 2.0)
+    tracker.apply([add('s/1', 2.0, 4.0)], 2.0)
+    assert tracker.obstacles(2.0)[0].vx_mps == 0.0

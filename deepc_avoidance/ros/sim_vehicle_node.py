@@ -294,9 +294,9 @@ class SimVehicleNode(Node):
         frame = self.p['obstacles_frame']
         dets = self.sonar.ping(self.t_s, self.world.obstacle_specs_at(self.t_s), st.x_m, st.y_m,
                                st.yaw_rad, frame=frame)
-        frame_id = self.p['world_frame'] if frame == 'world' else self.p['base_frame']
-        self.pub_obstacles.publish(MarkerArray(markers=[_marker(marker_fields(d, frame_id))
-                                                        for d in dets]))
+        frame_ids = {'world': self.p['world_frame'], 'body': self.p['base_frame']}
+        self.pub_obstacles.publish(MarkerArray(markers=[
+            _marker(marker_fields(d, frame_ids[d.frame])) for d in dets]))
 
     def _publish_truth(self) -> None:
         self.pub_truth.publish(MarkerArray(markers=[

@@ -201,7 +201,7 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
         elif sonar.due(t):
             dets = sonar.ping(t, world.obstacle_specs_at(t), st.x_m, st.y_m, st.yaw_rad,
                               frame=sonar_frame)
-            result.detections += len(dets)
+            result.detections += sum(d.action == 'add' and d.stamp_s == t for d in dets)
             if dets:
                 session.push_markers([detection_to_update(d) for d in dets], t)
         if tick_due:

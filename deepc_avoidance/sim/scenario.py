@@ -34,6 +34,12 @@ angles in radians unless the key says ``_deg``. Keys and defaults::
       rate_hz: Hz              default 2.0
       noise_std: m             default 0.0 (Gaussian position noise per axis)
       dropout: -               default 0.0 (probability that a detection is lost), [0, 1)
+      list_style: str          default add: each ping publishes ADD markers of what it sees;
+                               deleteall: DELETEALL, then the complete list (what it sees and
+                               what it saw within memory, re-sent unchanged), as many sonar
+                               stacks publish to keep RViz free of stale markers
+      memory: s                default 60.0: how long deleteall re-sends an obstacle it no
+                               longer sees
     max_time: s                default 600.0 (simulated time)
     expect:                    optional, what a correct guidance achieves (tests, benchmark)
       reached: bool            default true
@@ -129,6 +135,12 @@ class SonarSpec:
     rate_hz: float = 2.0
     noise_std_m: float = 0.0
     dropout: float = 0.0
+    list_style: str = 'add'
+    memory_s: float = 60.0
+
+
+LIST_STYLES = ('add', 'deleteall')
+"""Values of ``sonar.list_style``."""
 
 
 @dataclass(frozen=True)
@@ -283,14 +295,21 @@ def _sonar(raw: Any) -> SonarSpec:
     if raw is None:
         return SonarSpec()
     raw = _mapping(raw, 'sonar')
-    _check_keys(raw, ('range', 'fov_deg', 'rate_hz', 'noise_std', 'dropout'), 'sonar')
+    _check_keys(raw, ('range', 'fov_deg', 'rate_hz', 'noise_std', 'dropout', 'list_style',
+                      'memory'), 'sonar')
     w = 'sonar'
+    list_style = raw.get('list_style', 'add')
+    if list_style not in LIST_STYLES:
+        raise ScenarioError(f'sonar.list_style must be one of {", ".join(LIST_STYLES)} '
+                            f'(got {list_style!r})')
     return SonarSpec(
         range_m=_number(raw, 'range', w, 150.0, low=0.0, low_open=True, high=1.0e5),
         fov_deg=_number(raw, 'fov_deg', w, 120.0, low=0.0, low_open=True, high=360.0),
         rate_hz=_number(raw, 'rate_hz', w, 2.0, low=0.0, low_open=True, high=1000.0),
         noise_std_m=_number(raw, 'noise_std', w, 0.0, low=0.0, high=1000.0),
         dropout=_number(raw, 'dropout', w, 0.0, low=0.0, high=1.0, high_open=True),
+        list_style=list_style,
+        memory_s=_number(raw, 'memory', w, 60.0, low=0.0, low_open=True, high=1.0e6),
     )
 
 

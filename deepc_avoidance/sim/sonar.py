@@ -9,6 +9,12 @@ its true semi-axes and orientation; each report is lost independently with proba
 ``dropout``. Reports are in the world frame or in the body frame of the vehicle pose at the
 ping (REP-103 ENU / REP-103 body: x forward, y to port).
 
+``list_style: deleteall`` publishes the way many sonar stacks keep RViz free of stale markers:
+every ping is a DELETEALL followed by the complete list: the detections of this ping, and the
+latest report of every obstacle seen within ``memory`` that this ping did not detect, re-sent
+unchanged (same stamp, world frame). The detections are the same as with ``list_style: add``
+(same random draws), only the way they are published differs.
+
 Visibility is exact for ellipses: the nearest point of the ellipse within the (two convex
 halves of the) field-of-view wedge is found from the unconstrained nearest point and, when
 that lies outside the wedge half, from the first intersection of the half's edge ray with the
@@ -143,6 +149,7 @@ class Sonar:
         self._next_ping_s: Optional[float] = None
         self.pings = 0
         self.seen_counts: Dict[int, int] = {}
+        self._reported: Dict[int, SonarDetection] = {}   # latest report per id, world frame
 
     def due(self, t_s: float) -> bool:
         """Tell whether a ping is due at simulated time t_s (first ping at the first call)."""
@@ -153,6 +160,7 @@ class Sonar:
     def reset(self) -> None:
         """Ping at the next call of :meth:`due` (e.g. after time jumped back)."""
         self._next_ping_s = None
+        self._reported.clear()
 
     def visible(self, obstacle: ObstacleSpec, x_m: float, y_m: float, yaw_rad: float) -> bool:
         """Tell whether any part of the obstacle is within range and field of view."""
@@ -169,7 +177,8 @@ class Sonar:
         :param x_m, y_m, yaw_rad: vehicle pose at t_s.
         :param frame: ``'world'`` or ``'body'``.
 
-        :return: One ``add`` detection per visible, not dropped obstacle.
+        :return: One ``add`` detection per visible, not dropped obstacle; with ``list_style:
+            deleteall`` preceded by a ``deleteall`` and followed by the re-sent reports.
         """
         if frame not in ('world', 'body'):
             raise ValueError(f"frame must be 'world' or 'body', got {frame!r}")
@@ -196,10 +205,25 @@ class Sonar:
                 dx, dy = wx - x_m, wy - y_m
                 px, py = c * dx + s * dy, -s * dx + c * dy
                 pyaw = math.atan2(math.sin(o.yaw - yaw_rad), math.cos(o.yaw - yaw_rad))
-            out.append(SonarDetection(f'{SONAR_NS}/{o.obstacle_id}', SONAR_NS, o.obstacle_id,
-                                      'add', t_s, frame,
+            key = f'{SONAR_NS}/{o.obstacle_id}'
+            out.append(SonarDetection(key, SONAR_NS, o.obstacle_id, 'add', t_s, frame,
                                       px, py, pyaw, o.a, o.b, 0.0))
+            self._reported[o.obstacle_id] = SonarDetection(
+                key, SONAR_NS, o.obstacle_id, 'add', t_s, 'world', wx, wy, o.yaw, o.a, o.b, 0.0)
+        if self.spec.list_style == 'deleteall':
+            return self._complete_list(t_s, out)
         return out
+
+    def _complete_list(self, t_s: float, detections: List[SonarDetection],
+                       ) -> List[SonarDetection]:
+        """DELETEALL, this ping's detections, then the remembered reports not detected now."""
+        fresh = {d.marker_id for d in detections}
+        for oid in [i for i, d in self._reported.items() if t_s - d.stamp_s > self.spec.memory_s]:
+            del self._reported[oid]
+        resent = [d for oid, d in sorted(self._reported.items()) if oid not in fresh]
+        deleteall = SonarDetection('', '', 0, 'deleteall', t_s, 'world',
+                                   0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return [deleteall] + detections + resent
 
 
 def yaw_to_quaternion(yaw_rad: float) -> Tuple[float, float, float, float]:
