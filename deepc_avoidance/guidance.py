@@ -77,10 +77,11 @@ that both give the same gradients.
 from __future__ import annotations
 
 import math
-from typing import Dict, Iterable, Optional, Sequence, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 from deepc_avoidance.geometry import equations as eq
 from deepc_avoidance.geometry.fields import apf_field, zone_field, zone_field_point
+from deepc_avoidance.geometry.free_space import escape_map, EscapeMap
 from deepc_avoidance.geometry.zones import radial_distance, radial_distance_point
 from deepc_avoidance.geometry.zones import ZoneArrays, ZoneBuilder
 from deepc_avoidance.types import (BENCHMARK_METHODS, GuidanceOutput, GuidanceParams, Obstacle,
@@ -96,11 +97,14 @@ REVERSAL_RAD = 0.5 * math.pi
 MAX_COURSE_OFFSET_RAD = 0.75 * math.pi
 """During a latched turn the course is published at most this far from the heading [rad]."""
 
-PREDICTION_S = 40.0
-"""Horizon [s] of the prediction that chooses between leaving an opened zone and going on."""
+ESCAPE_CELL_M = 4.0
+"""Cell [m] of the free-water grid of an opened common zone (``geometry.free_space``)."""
 
-PREDICTION_DT_S = 0.5
-"""Step [s] of that prediction."""
+ESCAPE_LOOKAHEAD_M = 60.0
+"""The way out of an opened common zone is steered for this far ahead along it [m]."""
+
+DEAD_END_STATIC_MPS = 0.2
+"""Only obstacles slower than this [m/s] are remembered as the walls of a dead end."""
 
 GOAL_MOVED_M = 1.0
 """A goal that moves by more than this [m] clears the passing-side memory."""
@@ -132,6 +136,19 @@ def _boundary_point(row: Tuple[float, ...], x: float, y: float
     nn = math.hypot(nx, ny)
     return (cx + c * bx - s * by, cy + s * bx + c * by,                 # eqs. (13)-(14)
             (c * nx - s * ny) / nn, (s * nx + c * ny) / nn, rho)
+
+
+def _segment_meets_zone(row: Tuple[float, ...], px: float, py: float,
+                        goal: Tuple[float, float]) -> bool:
+    """Tell whether the segment from (px, py) to the goal passes through a zone row."""
+    cx, cy, a, b, c, s = row
+    # the segment in display space (eqs. 10-12): the zone is the unit disc there
+    x0, y0 = (c * (px - cx) + s * (py - cy)) / a, (-s * (px - cx) + c * (py - cy)) / b
+    x1, y1 = (c * (goal[0] - cx) + s * (goal[1] - cy)) / a, (
+        -s * (goal[0] - cx) + c * (goal[1] - cy)) / b
+    dx, dy = x1 - x0, y1 - y0
+    t = min(max(-(x0 * dx + y0 * dy) / max(dx * dx + dy * dy, 1e-18), 0.0), 1.0)
+    return math.hypot(x0 + t * dx, y0 + t * dy) < 1.0
 
 
 def validate_params(params: GuidanceParams) -> None:
@@ -176,7 +193,15 @@ class Guidance:
         self._known_merged: frozenset = frozenset()
         self._turn_side: Optional[float] = None
         self._leaves: Optional[Tuple[Tuple[SafetyZone, ...], ZoneArrays]] = None
-        self._go_on: Dict[str, bool] = {}   # opened zone -> crossed toward the goal (not exit)
+        self._escapes: Dict[str, EscapeMap] = {}     # opened zone -> its escape map (per build)
+        self._opened_at: Dict[str, float] = {}       # opened zone -> distance to goal then [m]
+        # common zone -> (its static walls, its ellipse row, dead end): walls kept while the
+        # vehicle is inside the opened zone, and after it as long as it stays a dead end
+        self._kept: Dict[str, Tuple[Tuple[Obstacle, ...], Tuple[float, ...], bool]] = {}
+        self._seen: Tuple[Obstacle, ...] = ()
+        self._escape_goal: Optional[Tuple[float, float]] = None
+        self._refuge: Optional[Tuple[float, float, float]] = None   # trapped: loiter circle
+        self._trapped: Optional[str] = None
         self._members: Dict[str, ZoneArrays] = {}
         self._dirty = True
         self._sides: Dict[str, float] = {}
@@ -204,12 +229,40 @@ class Guidance:
     def set_world(self, obstacles: Sequence[Obstacle],
                   current_xy: Tuple[float, float] = (0.0, 0.0)) -> None:
         """Set the obstacles (physical shapes, world frame) and the sea current [m/s]."""
-        obstacles = tuple(obstacles)
+        self._seen = tuple(obstacles)
         current = (float(current_xy[0]), float(current_xy[1]))
+        obstacles = self._with_dead_ends(self._seen)
         if obstacles != self._obstacles or current != self._current:
             self._obstacles = obstacles
             self._current = current
             self._dirty = True
+
+    def _with_dead_ends(self, seen: Tuple[Obstacle, ...]) -> Tuple[Obstacle, ...]:
+        """Return the obstacles seen plus the kept walls (open zones, dead ends) not seen."""
+        if not self._kept:
+            return seen
+        keys = {o.key for o in seen}
+        extra = {o.key: o for walls, _, _ in self._kept.values() for o in walls
+                 if o.key not in keys}
+        return seen + tuple(extra[k] for k in sorted(extra)) if extra else seen
+
+    def _keep_walls(self, zone: SafetyZone, row: Tuple[float, ...]) -> None:
+        """Keep the static walls of an opened common zone while the vehicle is inside it."""
+        members = set(zone.members)
+        walls = tuple(o for o in self._obstacles if o.key in members
+                      and math.hypot(o.vx_mps, o.vy_mps) <= DEAD_END_STATIC_MPS)
+        if walls:
+            self._kept[zone.key] = (walls, row, False)
+
+    def _release_dead_ends(self, px: float, py: float, goal: Tuple[float, float]) -> None:
+        """Forget a dead end's walls once it no longer stands between the vehicle and the goal."""
+        done = [k for k, (_, row, dead) in self._kept.items()
+                if dead and radial_distance_point(px, py, row) > 0.0
+                and not _segment_meets_zone(row, px, py, goal)]
+        for key in done:
+            del self._kept[key]
+        if done:
+            self.set_world(self._seen, self._current)
 
     def reset(self) -> None:
         """Forget the passing sides and the merged groups (time jumped back, new mission)."""
@@ -217,9 +270,23 @@ class Guidance:
         self._turn_side = None
         self._loiter_circ = None
         self._open = self._known_merged = frozenset()
-        self._go_on = {}
+        self._escapes = {}
+        self._opened_at = {}
+        self._trapped = None
+        self._forget_dead_ends()
         self._builder.forget()
         self._dirty = True
+
+    def _forget_dead_ends(self) -> None:
+        """Drop every kept wall (new goal, reset)."""
+        if self._kept:
+            self._kept = {}
+            self.set_world(self._seen, self._current)
+
+    @property
+    def dead_ends(self) -> Tuple[str, ...]:
+        """Keys of the common zones remembered as dead ends (their walls are kept)."""
+        return tuple(sorted(k for k, (_, _, dead) in self._kept.items() if dead))
 
     @property
     def zones(self) -> Tuple[SafetyZone, ...]:
@@ -238,6 +305,11 @@ class Guidance:
         if self._loiter_circ is None or self._loiter_cache[1] is None:
             return None
         return self._loiter_cache[1] + (self._loiter_circ,)
+
+    @property
+    def trapped(self) -> Optional[str]:
+        """Why the vehicle cannot leave the opened common zone it is in, or None."""
+        return self._trapped
 
     @property
     def sides(self) -> Dict[str, float]:
@@ -263,13 +335,13 @@ class Guidance:
         self._built_merged_keys = frozenset(z.key for z, _ in self._built_merged)
         self._dirty = False
         self._leaves = None
+        self._escapes = {}
         self.rebuilds += 1
         self._set_open(self._open & self._built_merged_keys)
 
     def _set_open(self, keys: frozenset) -> None:
         """Evaluate the built zones with the common zones ``keys`` split into their members."""
         self._open = frozenset(keys)
-        self._go_on = {k: v for k, v in self._go_on.items() if k in self._open}
         if not self._open:
             self._zones, self._za = self._built, self._built_za
             return
@@ -286,18 +358,36 @@ class Guidance:
             self._leaves = leaves, ZoneArrays.of(leaves)
         return self._leaves
 
-    def _update_open(self, px: float, py: float) -> None:
-        """Open common zones that formed around the vehicle; close those it has left."""
+    def _update_open(self, px: float, py: float, goal: Tuple[float, float]) -> None:
+        """Open common zones that formed around the vehicle; close those it has left.
+
+        A zone left farther from the goal than the vehicle was when it opened is a dead end:
+        its walls are remembered (``_remember_dead_end``) until it no longer stands between
+        the vehicle and the goal, so that the vehicle does not fly back in once the sonar has
+        forgotten the wall it turned back from.
+        """
         merged = self._built_merged
         current = self._built_merged_keys
         if not self._open and current <= self._known_merged:
             self._known_merged = current
             return
         opened = set()
+        dist_goal = math.hypot(goal[0] - px, goal[1] - py)
         for z, row in merged:
             inside = radial_distance_point(px, py, row) < 0.0
             if inside and (z.key in self._open or z.key not in self._known_merged):
                 opened.add(z.key)
+                self._opened_at.setdefault(z.key, dist_goal)
+                self._keep_walls(z, row)
+        for key, (walls, row, dead) in list(self._kept.items()):
+            if dead or key in opened:
+                continue
+            if (radial_distance_point(px, py, row) > 0.0
+                    and dist_goal > self._opened_at.get(key, math.inf)):
+                self._kept[key] = (walls, row, True)      # left away from the goal: dead end
+            else:
+                del self._kept[key]
+        self._opened_at = {k: v for k, v in self._opened_at.items() if k in opened}
         self._known_merged = current
         if opened != self._open:
             self._set_open(frozenset(opened))
@@ -458,34 +548,35 @@ class Guidance:
         self._ensure_zones()
         p = self._params
         goal = (float(goal_xy[0]), float(goal_xy[1]))
+        px, py = float(state.x_m), float(state.y_m)
         if self._goal is None or math.hypot(goal[0] - self._goal[0],
                                             goal[1] - self._goal[1]) > GOAL_MOVED_M:
             self._sides.clear()
             self._loiter_circ = None
             self._goal = goal
-        px, py = float(state.x_m), float(state.y_m)
+            self._forget_dead_ends()
+        elif self._kept:
+            self._release_dead_ends(px, py, goal)
+        self._ensure_zones()
         vx, vy = float(state.vx_mps), float(state.vy_mps)
-        self._update_open(px, py)
+        self._update_open(px, py, goal)
         dist_goal = math.hypot(goal[0] - px, goal[1] - py)
         goal_zone = self.goal_in_zone((goal[0], goal[1])) is not None
         if dist_goal < 1e-9:
             return GuidanceOutput((math.cos(state.yaw_rad), math.sin(state.yaw_rad)),
                                   state.yaw_rad, 0.0, 0.0, 0, False, goal_zone, None, 0.0)
-        if not self._open <= self._go_on.keys():
-            self._decide_open(px, py, float(state.yaw_rad), goal)
-        exit_goal = self._exit_goal(px, py, [k for k in self._open if not self._go_on[k]])
-        loiter = None
+        exit_goal, loiter = self._escape(px, py, goal)
         if exit_goal is not None:
             goal = exit_goal                         # inside an opened common zone: get out
-        elif goal_zone and p.method == 'geometric':
-            loiter = self._loiter_circle(goal)
-            if loiter is not None:                   # goal inside a zone: loiter beside it
-                if self._loiter_circ is None:
-                    cross = (px - loiter[0]) * math.sin(state.yaw_rad) - (
-                        py - loiter[1]) * math.cos(state.yaw_rad)
-                    self._loiter_circ = 1.0 if cross >= 0.0 else -1.0
-                goal = (loiter[0], loiter[1])
-        if loiter is None:
+        elif loiter is None and goal_zone and p.method == 'geometric':
+            loiter = self._loiter_circle(goal)       # goal inside a zone: loiter beside it
+        if loiter is not None:
+            if self._loiter_circ is None:
+                cross = (px - loiter[0]) * math.sin(state.yaw_rad) - (
+                    py - loiter[1]) * math.cos(state.yaw_rad)
+                self._loiter_circ = 1.0 if cross >= 0.0 else -1.0
+            goal = (loiter[0], loiter[1])
+        else:
             self._loiter_circ = None
         sides: Dict[int, float] = {}
 
@@ -534,71 +625,50 @@ class Guidance:
             return course
         return wrap_angle(yaw + self._turn_side * MAX_COURSE_OFFSET_RAD)
 
-    def _decide_open(self, px: float, py: float, yaw: float,
-                     goal: Tuple[float, float]) -> None:
-        """For newly opened zones: leave them (exit point) or go on toward the goal."""
-        via_goal = self._predict_clearance(px, py, yaw, goal, use_exit=False)
-        via_exit = self._predict_clearance(px, py, yaw, goal, use_exit=True)
-        go_on = via_goal >= 0.0 or via_goal > via_exit
-        for key in self._open - self._go_on.keys():
-            self._go_on[key] = go_on
+    def _escape(self, px: float, py: float, goal: Tuple[float, float]
+                ) -> Tuple[Optional[Tuple[float, float]],
+                           Optional[Tuple[float, float, float]]]:
+        """Way out of the opened common zone the vehicle is in: (target, trapped loiter).
 
-    def _predict_clearance(self, px: float, py: float, yaw: float, goal: Tuple[float, float],
-                           use_exit: bool) -> float:
-        """Smallest distance [m] to a member zone along a predicted path (negative: inside).
-
-        The vehicle flies at cruise speed, turning at most at max_turn_rate toward the field
-        (toward the exit point when ``use_exit``, else the goal), for ``PREDICTION_S`` or until
-        it is outside every opened zone; the single zones move with their obstacles.
+        The target is the waypoint of the zone's escape map (``geometry.free_space``): the
+        way out through free water, outside the union of the single zones, toward the exit
+        nearest the goal. On no free cell (inside a member zone, whose own radial escape
+        leads) the last target is kept. When no exit can be reached the vehicle is trapped:
+        it loiters at the reachable point farthest from every zone, and ``trapped`` says why.
+        Returns (None, None) outside every opened zone.
         """
-        p = self._params
-        leaves, leaf_za = self._leaf_zones()
-        if not leaves:
-            return math.inf
-        velocity = {o.key: (o.vx_mps, o.vy_mps) for o in self._obstacles}
-        vel = np.array([velocity.get(z.key, (0.0, 0.0)) for z in leaves], float).reshape(-1, 2)
-        idx = np.arange(len(leaves))
-        opened = [row for z, row in self._built_merged if z.key in self._open]
-        exits = self._open if use_exit else ()
-        turn_step = p.max_turn_rate_radps * PREDICTION_DT_S
-        x, y, psi = px, py, yaw
-        g = goal
-
-        def side(i: int) -> float:              # per-point side toward the current target g
-            row = self._za.rows[i]
-            ax, ay = g[0] - row[0], g[1] - row[1]
-            return 1.0 if ax * (y - row[1]) - ay * (x - row[0]) >= 0.0 else -1.0
-
-        best = math.inf
-        for k in range(int(PREDICTION_S / PREDICTION_DT_S)):
-            pts = np.array([[x, y]]) - vel * (k * PREDICTION_DT_S)
-            best = min(best, float(np.min(radial_distance(pts, leaf_za, idx))))
-            if not any(radial_distance_point(x, y, row) < 0.0 for row in opened):
-                break
-            g = self._exit_goal(x, y, exits) or goal
-            gx, gy, _, _, _ = self._evaluate_point(x, y, g, side)
-            psi += min(max(wrap_angle(math.atan2(gy, gx) - psi), -turn_step), turn_step)
-            x += p.cruise_speed_mps * PREDICTION_DT_S * math.cos(psi)
-            y += p.cruise_speed_mps * PREDICTION_DT_S * math.sin(psi)
-        return best
-
-    def _exit_goal(self, px: float, py: float,
-                   exits: Iterable[str]) -> Optional[Tuple[float, float]]:
-        """Exit point [m] of the common zone of ``exits`` the vehicle is in (None: in none)."""
-        exits = frozenset(exits)
-        if not exits:
-            return None
+        self._trapped = None
         for z, row in self._built_merged:
-            if z.key not in exits:
+            if z.key not in self._open or radial_distance_point(px, py, row) >= 0.0:
                 continue
-            wx, wy, _, _, rho = _boundary_point(row, px, py)
-            if rho >= 1.0:
-                continue
-            cx, cy = row[0], row[1]
-            n = math.hypot(wx - cx, wy - cy)
-            out = max(self._params.inner_ring_m, 1.0) / n
-            return wx + (wx - cx) * out, wy + (wy - cy) * out
-        return None
+            emap = self._escapes.get(z.key)
+            if emap is None:
+                p = self._params
+                emap = self._escapes[z.key] = escape_map(
+                    row, self._leaf_zones()[1], goal, cell_m=ESCAPE_CELL_M,
+                    clearance_m=ESCAPE_CELL_M, exit_margin_m=max(p.inner_ring_m, 1.0))
+            start = emap.start_cell(px, py)
+            if start is not None and math.isinf(emap.cost_m[start]):
+                refuge = emap.refuge(px, py)
+                self._refuge = (refuge[0], refuge[1], self._params.min_curvature_radius_m)
+                self._escape_goal = None
+            elif start is not None:
+                self._refuge = None
+                self._escape_goal = emap.waypoint(px, py, ESCAPE_LOOKAHEAD_M)
+            if self._refuge is not None:           # (kept while off the free water)
+                self._trapped = (f'no way out of {z.key} in what the sonar has seen: '
+                                 'loitering in free water')
+                return None, self._refuge
+            return self._escape_goal or self._exit_point(row, px, py), None
+        self._escape_goal = self._refuge = None
+        return None, None
+
+    def _exit_point(self, row: Tuple[float, ...], px: float, py: float) -> Tuple[float, float]:
+        """Point [m] ``inner_ring_m`` beyond the common zone on the ray from its centre."""
+        wx, wy, _, _, _ = _boundary_point(row, px, py)
+        cx, cy = row[0], row[1]
+        out = max(self._params.inner_ring_m, 1.0) / max(math.hypot(wx - cx, wy - cy), 1e-9)
+        return wx + (wx - cx) * out, wy + (wy - cy) * out
 
     def _loiter_circle(self, goal: Tuple[float, float]
                        ) -> Optional[Tuple[float, float, float]]:

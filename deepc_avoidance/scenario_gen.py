@@ -20,6 +20,19 @@ What a scenario contains (ENU world frame, SI units):
 * the sonar of INTERFACE.md (150 m, 120 deg, 2 Hz), in some scenarios with position noise
   (0.5 m) or dropouts (10 %).
 
+Traps (``generate_trap_scenario(seed)``, ``benchmark --random N --traps``, names ``trap_<seed>``):
+a dead end across the route, the goal 80-160 m beyond its closed end, the vehicle heading for
+it. Two kinds, drawn evenly:
+
+* a U of three walls (ellipses 4-8 m thick) opening toward the vehicle: side walls 80-220 m
+  deep, back wall 100-200 m wide, corner gaps 0-8 m (always narrower than the safety zones
+  allow), its axis within +-30 m of the start-goal line, the mouth 150-250 m from the start;
+* a cup of touching rocks (radius 6-12 m) on an arc of radius 60-110 m, 100-160 deg wide;
+
+with the sonar range drawn from 70-150 m (a short sonar sees the dead end only from inside)
+and in one scenario in three a sea current up to 0.2 m/s. Start and goal are checked clear of
+every zone as below.
+
 Feasible by construction (checked; candidates that fail are drawn again, deterministically):
 
 * start and goal stay outside every safety zone over the whole run: for every obstacle and every
@@ -265,18 +278,99 @@ def generate_dict(seed: int) -> Dict[str, Any]:
     return doc
 
 
+def _trap_walls(rng: np.random.Generator, mouth: np.ndarray, u: np.ndarray, n: np.ndarray
+                ) -> Tuple[List[Dict[str, Any]], float]:
+    """Walls of a U (or rocks of a cup) opening toward -u at ``mouth``; returns (walls, depth)."""
+    walls: List[Dict[str, Any]] = []
+    if rng.random() < 0.5:
+        depth = rng.uniform(80.0, 220.0)
+        half = 0.5 * rng.uniform(100.0, 200.0)
+        b = 0.5 * rng.uniform(4.0, 8.0)
+        gap = rng.uniform(0.0, 8.0)
+        yaw = math.atan2(u[1], u[0])
+        for side in (1.0, -1.0):
+            c = mouth + 0.5 * depth * u + side * (half + gap) * n
+            walls.append({'x': _r(c[0]), 'y': _r(c[1]), 'a': _r(0.5 * depth), 'b': _r(b),
+                          'yaw': _r(yaw)})
+        c = mouth + (depth + b) * u
+        walls.append({'x': _r(c[0]), 'y': _r(c[1]), 'a': _r(half), 'b': _r(b),
+                      'yaw': _r(yaw + 0.5 * math.pi)})
+        return walls, depth + 2.0 * b
+    radius = rng.uniform(6.0, 12.0)
+    arc = rng.uniform(60.0, 110.0)
+    width = math.radians(rng.uniform(100.0, 160.0))
+    step = 2.0 * math.asin(min(1.0, radius / arc))          # touching neighbours
+    centre = mouth + arc * math.cos(0.5 * width) * (-u) + 0.0 * n
+    count = int(width / step) + 1
+    for k in range(count):
+        phi = -0.5 * width + k * width / max(count - 1, 1)
+        c = centre + arc * (math.cos(phi) * u + math.sin(phi) * n)
+        walls.append({'x': _r(c[0]), 'y': _r(c[1]), 'radius': _r(radius)})
+    return walls, arc * (1.0 - math.cos(0.5 * width)) + radius
+
+
+def generate_trap_dict(seed: int) -> Dict[str, Any]:
+    """Return the trap scenario document of ``seed`` (see the module docstring).
+
+    Raises:
+        ValueError: seed is negative or not an integer.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f'seed must be a non-negative integer, got {seed!r}')
+    rng = np.random.default_rng([int(seed), 19])
+    bearing = rng.uniform(-math.pi, math.pi)
+    u = np.array([math.cos(bearing), math.sin(bearing)])
+    n = np.array([-u[1], u[0]])
+    mouth = rng.uniform(150.0, 250.0) * u + rng.uniform(-30.0, 30.0) * n
+    walls, depth = _trap_walls(rng, mouth, u, n)
+    along = float(mouth @ u) + depth + rng.uniform(80.0, 160.0)
+    goal = (_r(along * u[0]), _r(along * u[1]))
+    current: Optional[Dict[str, float]] = None
+    peak = (0.0, 0.0)
+    if rng.random() < 1.0 / 3.0:
+        speed, angle = rng.uniform(0.05, 0.2), rng.uniform(-math.pi, math.pi)
+        current = {'vx': _r(speed * math.cos(angle)), 'vy': _r(speed * math.sin(angle))}
+        peak = (current['vx'], current['vy'])
+    max_time = _r(math.ceil(4.0 * along / (CRUISE_SPEED_MPS - 0.3) / 10.0) * 10.0 + 300.0)
+    obstacles = [{'id': k + 1, **w} for k, w in enumerate(walls)]
+    if not zones_clear(obstacles, (0.0, 0.0), goal, peak, max_time):
+        goal = (_r((along + 120.0) * u[0]), _r((along + 120.0) * u[1]))
+    doc: Dict[str, Any] = {
+        'name': f'trap_{int(seed)}',
+        'description': f'scenario_gen trap seed {int(seed)}: {len(obstacles)} walls/rocks',
+        'vehicle': {'x': 0.0, 'y': 0.0, 'yaw': _r(bearing + rng.uniform(-0.2, 0.2)),
+                    'length': VEHICLE_LENGTH_M, 'cruise_speed': CRUISE_SPEED_MPS,
+                    'max_turn_rate': MAX_TURN_RATE_RADPS},
+        'goal': {'x': goal[0], 'y': goal[1]},
+        'obstacles': obstacles,
+        'sonar': {'range': _r(rng.uniform(70.0, 150.0)), 'fov_deg': 120.0, 'rate_hz': 2.0},
+        'max_time': max_time,
+    }
+    if current is not None:
+        doc['current'] = current
+    return doc
+
+
+def generate_trap_scenario(seed: int) -> Scenario:
+    """Return the validated trap scenario of ``seed`` (same seed, identical scenario)."""
+    return parse_scenario(generate_trap_dict(seed), default_name=f'trap_{int(seed)}')
+
+
 def generate_scenario(seed: int) -> Scenario:
     """Return the validated random scenario of ``seed`` (same seed, identical scenario)."""
     return parse_scenario(generate_dict(seed), default_name=f'random_{int(seed)}')
 
 
-def generate_suite(count: int, seed: int = 0) -> List[Scenario]:
+def generate_suite(count: int, seed: int = 0, *, traps: bool = False) -> List[Scenario]:
     """
     Return ``count`` scenarios of seeds ``seed, seed + 1, ..., seed + count - 1``.
+
+    With ``traps`` the trap generator (``generate_trap_scenario``) is used instead.
 
     Raises:
         ValueError: count < 0 or an invalid seed.
     """
     if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count < 0:
         raise ValueError(f'count must be a non-negative integer, got {count!r}')
-    return [generate_scenario(int(seed) + i) for i in range(int(count))]
+    make = generate_trap_scenario if traps else generate_scenario
+    return [make(int(seed) + i) for i in range(int(count))]

@@ -508,6 +508,8 @@ class GuidanceSession:
             'goal in zone': str(bool(out and out.goal_in_zone)).lower(),
             'goal loiter circle': _loiter_text(getattr(self.core, 'loiter_circle', None))
             if state == 'ok' else 'none',
+            'trapped': (getattr(self.core, 'trapped', None) or 'no') if state == 'ok' else 'no',
+            'dead ends remembered': str(len(getattr(self.core, 'dead_ends', ()))),
             'odometry age [s]': fmt(age),
             'distance to goal [m]': fmt(distance, 2),
             'compute time per step [us]': fmt(last_us, 1),
@@ -534,6 +536,8 @@ class GuidanceSession:
             level, message = OK, 'waiting for a goal'
         elif state == 'goal_reached':
             level, message = OK, 'goal reached'
+        elif values['trapped'] != 'no':
+            level, message = WARN, f'trapped: {values["trapped"]}'
         elif out is not None and out.inside_zone:
             level, message = WARN, 'inside a safety zone: radial escape'
         elif out is not None and out.goal_in_zone:

@@ -166,6 +166,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help='add N random scenarios of seeds S .. S+N-1 (scenario_gen)')
     p.add_argument('--seed', type=_seed, default=0, metavar='S',
                    help='first seed of --random (default 0)')
+    p.add_argument('--traps', action='store_true',
+                   help='with --random: dead ends (U walls, cups of rocks; scenario_gen traps, '
+                        'named trap_<seed>) instead of the ordinary random scenarios')
     p.add_argument('--method', nargs='+', action='extend', metavar='M', default=[],
                    choices=BENCHMARK_METHODS,
                    help=f'methods (default all: {" ".join(BENCHMARK_METHODS)}); may be repeated')
@@ -252,8 +255,8 @@ def run_task(task: Tuple[int, Any, str, Optional[float], Optional[float], bool]
     Run one (scenario, method) task (in a worker process).
 
     Args:
-        task: (index, scenario or random seed, method, vehicle turn rate override [rad/s],
-            max time override [s], keep the trajectory for plots).
+        task: (index, scenario, random seed or ('trap', seed), method, vehicle turn rate
+            override [rad/s], max time override [s], keep the trajectory for plots).
 
     Returns:
         (index, row, trajectory for plots or None).
@@ -263,6 +266,9 @@ def run_task(task: Tuple[int, Any, str, Optional[float], Optional[float], bool]
     if isinstance(source, int):
         seed = source
         scenario = scenario_gen.generate_scenario(seed)
+    elif isinstance(source, tuple):                   # ('trap', seed)
+        seed = source[1]
+        scenario = scenario_gen.generate_trap_scenario(seed)
     else:
         scenario = source
     scenario = with_turn_rate(scenario, turn_rate)
@@ -944,6 +950,8 @@ def _main(argv: Optional[Sequence[str]]) -> int:
         raise UsageError('--plot and --perf cannot be combined')
     if args.random is None and args.seed != 0 and not args.perf:
         raise UsageError('--seed needs --random N')
+    if args.traps and args.random is None:
+        raise UsageError('--traps needs --random N')
     files = list(args.scenario)
     if not files and args.random is None:
         files = library_files()
@@ -982,7 +990,8 @@ def _main(argv: Optional[Sequence[str]]) -> int:
 
     sources: List[Any] = list(scenarios)
     if args.random is not None:
-        sources += list(range(args.seed, args.seed + args.random))
+        seeds = range(args.seed, args.seed + args.random)
+        sources += [('trap', k) for k in seeds] if args.traps else list(seeds)
     plotted = set(range(min(len(sources), MAX_PLOTTED_SCENARIOS))) if args.plot else set()
     tasks = []
     for si, src in enumerate(sources):

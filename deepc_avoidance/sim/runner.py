@@ -54,6 +54,7 @@ class RunResult:
     :ivar reached: goal reached; ``time_to_goal_s`` its time (None otherwise).
     :ivar zones: safety zones of the last guidance tick (for plots).
     :ivar detections: number of sonar detections delivered to the guidance.
+    :ivar trapped_t_s: times of the guidance ticks that reported the vehicle trapped [s].
     """
 
     scenario: Scenario
@@ -75,6 +76,7 @@ class RunResult:
     time_to_goal_s: Optional[float] = None
     zones: Tuple[Any, ...] = ()
     detections: int = 0
+    trapped_t_s: List[float] = field(default_factory=list)
 
 
 def vehicle_params(scenario: Scenario) -> VehicleParams:
@@ -219,6 +221,8 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
                 result.sector.append(out.sector)
                 result.inside_zone.append(out.inside_zone)
                 result.goal_in_zone.append(out.goal_in_zone)
+                if getattr(session.core, 'trapped', None):
+                    result.trapped_t_s.append(t)
             elif tick.state == 'goal_reached':
                 turn_rate_ff = 0.0
         vehicle.step(dt_s, course_rad=course, turn_rate_ff_radps=turn_rate_ff,

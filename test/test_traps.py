@@ -1,0 +1,85 @@
+"""Dead ends (issue 19): the way out of a U of walls, never through a seam; trapped reported."""
+
+import glob
+import os
+
+from deepc_avoidance import scenario_gen
+from deepc_avoidance.guidance import Guidance
+from deepc_avoidance.sim.runner import run_offline
+from deepc_avoidance.sim.scenario import load_scenario
+from deepc_avoidance.types import GuidanceParams, VehicleState
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SCENARIOS = os.path.join(os.path.dirname(HERE), 'config', 'scenarios')
+TRAPS = sorted(glob.glob(os.path.join(SCENARIOS, 'trap_*.yaml')))
+
+
+def test_the_trap_library_is_there():
+    names = {os.path.basename(p)[:-5] for p in TRAPS}
+    assert {'trap_u140', 'trap_u200', 'trap_shallow', 'trap_late', 'trap_rock_cup',
+            'trap_closed_box'} <= names
+
+
+@pytest.mark.parametrize('path', TRAPS, ids=[os.path.basename(p) for p in TRAPS])
+def test_every_trap_is_left_without_collision_as_the_scenario_expects(path):
+    """Before the fix every method hit the corner seams of trap_u140/u200 (-1.5 / -1.6 m)."""
+    s = load_scenario(path)
+    r = run_offline(s, 'geometric')
+    row = r.row
+    assert not row['collision'] and row['min_clearance'] > s.vehicle.length / 2.0, row
+    assert row['reached'] == s.expect.reached, row
+    if s.expect.reached:
+        assert not r.trapped_t_s                 # an outside route exists: never "trapped"
+
+
+def test_a_closed_box_is_reported_trapped_within_30_s_and_the_vehicle_loiters_safely():
+    s = load_scenario(os.path.join(SCENARIOS, 'trap_closed_box.yaml'))
+    r = run_offline(s, 'geometric')
+    # three of the walls are in view at t = 0, the fourth once the vehicle has turned
+    assert r.trapped_t_s and r.trapped_t_s[0] <= 30.0
+    # the loiter keeps out of the safety margin n L = 11.6 m of every wall (measured: 16.6 m)
+    assert not r.row['collision'] and r.row['min_clearance'] > 11.6
+    late = [t for t in r.tick_t_s if t > 100.0]
+    assert set(late) <= set(r.trapped_t_s)      # still trapped, still loitering, afterwards
+    assert max(abs(v) for v in r.turn_rate_radps) <= s.vehicle.max_turn_rate + 1e-12
+
+
+def test_inside_an_opened_u_the_course_points_out_of_the_mouth_not_at_the_seams():
+    s = load_scenario(os.path.join(SCENARIOS, 'trap_u140.yaml'))
+    g = Guidance(GuidanceParams())
+    # the vehicle is in the channel when the back wall appears: the common zone forms around it
+    g.set_world([o for o in s.obstacles_at(0.0) if o.key in ('1', '2')])
+    g.step(VehicleState(260.0, 0.0, 0.0, 2.0, 0.0), s.goal)
+    g.set_world(s.obstacles_at(0.0))
+    out = g.step(VehicleState(262.0, 0.0, 0.0, 2.0, 0.0), s.goal)
+    assert g.open_zones == ('merged:1+2+3',) and g.trapped is None
+    # the way out is behind (west), the turn latched: never toward the corners ahead
+    assert abs(out.gradient_xy[0]) > 0.0 and out.gradient_xy[0] < 0.0
+    # leaving it away from the goal makes it a remembered dead end: the walls are kept when
+    # the sonar forgets the back wall, so the vehicle does not fly back into the U
+    for x in range(240, 100, -4):
+        g.step(VehicleState(float(x), 0.0, 3.14159, -2.0, 0.0), s.goal)
+    assert g.dead_ends == ('merged:1+2+3',)
+    g.set_world([o for o in s.obstacles_at(0.0) if o.key in ('1', '2')])   # back wall forgotten
+    assert len(g.zones) == 1 and g.zones[0].merged                          # still a U
+    # once around it (line of sight to the goal clear), the memory is released
+    g.step(VehicleState(450.0, 150.0, 0.0, 2.0, 0.0), s.goal)
+    assert g.dead_ends == () and not any(z.merged for z in g.zones)
+
+
+def test_trap_generator_is_seeded_and_valid():
+    a, b = scenario_gen.generate_trap_dict(7), scenario_gen.generate_trap_dict(7)
+    assert a == b and a['name'] == 'trap_7'
+    assert scenario_gen.generate_trap_scenario(7).obstacles
+    kinds = {len(scenario_gen.generate_trap_dict(k)['obstacles']) == 3 for k in range(20)}
+    assert kinds == {True, False}                       # U of three walls and cups of rocks
+    with pytest.raises(ValueError, match='seed'):
+        scenario_gen.generate_trap_dict(-1)
+
+
+@pytest.mark.parametrize('seed', [0, 3, 10, 11])
+def test_generated_traps_are_flown_without_collision(seed):
+    s = scenario_gen.generate_trap_scenario(seed)
+    row = run_offline(s, 'geometric', seed=seed).row
+    assert row['reached'] and not row['collision'], row
