@@ -5,6 +5,7 @@ import math
 from deepc_avoidance.geometry import equations as eq
 from deepc_avoidance.geometry.zones import radial_distance, ZoneArrays
 from deepc_avoidance.guidance import Guidance
+from deepc_avoidance.guidance.evaluator import FieldEvaluator
 from deepc_avoidance.sim.vehicle import Vehicle, VehicleParams
 from deepc_avoidance.types import GuidanceParams, METHODS, Obstacle, VehicleState
 from hypothesis import given, settings, strategies as st
@@ -141,13 +142,14 @@ def test_scalar_step_path_equals_vectorised_field(obstacles, method, seed):
     pts = np.random.default_rng(seed).uniform(-50.0, 350.0, size=(60, 2))
     goal = np.array(GOAL)
     vec = g.field(pts, GOAL)
+    ev = FieldEvaluator(g.params, g.zones)            # the same zones, one point at a time
 
     def free_side(i, p):
-        c = g._za.centre[i]
+        c = ev.za.centre[i]
         return 1.0 if eq.cross(eq.unit(goal - c), p - c) >= 0.0 else -1.0
 
     for k, p in enumerate(pts):
-        gx, gy, _, _, _ = g._evaluate_point(p[0], p[1], GOAL, lambda i: free_side(i, p))
+        gx, gy, _, _, _ = ev.field_point(p[0], p[1], GOAL, lambda i: free_side(i, p))
         assert (gx, gy) == pytest.approx(tuple(vec[k]), abs=1e-9)
 
 

@@ -33,11 +33,14 @@ def test_every_scenario_loads_and_start_goal_feasibility_is_as_declared(path):
     for o in s.obstacles:
         start_in |= math.hypot(s.vehicle.x - o.x, s.vehicle.y - o.y) < o.a + margin
         goal_in |= math.hypot(s.goal[0] - o.x, s.goal[1] - o.y) < o.a + margin
-    assert start_in == (s.name == 'start_inside_zone')
+    # (trap_closed_box starts inside the walls' bounding circles, not inside a zone: the box
+    # is 120 m wide; no way out exists, so the goal is not expected to be reached.)
+    assert start_in == (s.name in ('start_inside_zone', 'trap_closed_box'))
     assert goal_in == (s.name == 'goal_inside_zone')
-    assert s.expect.reached == (s.name != 'goal_inside_zone')
+    assert s.expect.reached == (s.name not in ('goal_inside_zone', 'trap_closed_box'))
     assert s.vehicle.max_turn_rate == pytest.approx(0.1)
-    assert s.max_time <= 600.0
+    # dead ends are left by their mouth and flown around: up to 900 s
+    assert s.max_time <= (900.0 if s.name.startswith('trap_') else 600.0)
 
 
 def test_defaults_for_missing_optional_keys():

@@ -354,3 +354,36 @@ def radial_distance(points: np.ndarray, za: ZoneArrays,
     rho = np.linalg.norm(xt, axis=-1)
     r = np.linalg.norm(p - c, axis=-1)
     return np.where(rho > 1e-12, r * (1.0 - 1.0 / np.maximum(rho, 1e-12)), -np.minimum(a, b))
+
+
+def boundary_point(row: Tuple[float, ...], x: float, y: float
+                   ) -> Tuple[float, float, float, float, float]:
+    """Return the boundary point of a zone on the ray from its centre through (x, y).
+
+    ``row`` is a ``ZoneArrays`` row (cx, cy, a, b, cos, sin). Returns (P_x, P_y, n_x, n_y, rho):
+    P [m], the unit outward normal n there, and rho = |display-space position| of (x, y)
+    (< 1: inside the zone). At the centre the ray is taken along the zone's a axis.
+    """
+    cx, cy, a, b, c, s = row
+    tx, ty = x - cx, y - cy
+    ux, uy = (c * tx + s * ty) / a, (-s * tx + c * ty) / b             # eqs. (10)-(12)
+    rho = math.hypot(ux, uy)
+    ux, uy = (ux / rho, uy / rho) if rho > 1e-9 else (1.0, 0.0)
+    bx, by = a * ux, b * uy                                             # boundary, zone frame
+    nx, ny = ux / a, uy / b                                             # normal, zone frame
+    nn = math.hypot(nx, ny)
+    return (cx + c * bx - s * by, cy + s * bx + c * by,                 # eqs. (13)-(14)
+            (c * nx - s * ny) / nn, (s * nx + c * ny) / nn, rho)
+
+
+def segment_meets_zone(row: Tuple[float, ...], px: float, py: float,
+                       goal: Tuple[float, float]) -> bool:
+    """Tell whether the segment from (px, py) to the goal passes through a zone row."""
+    cx, cy, a, b, c, s = row
+    # the segment in display space (eqs. 10-12): the zone is the unit disc there
+    x0, y0 = (c * (px - cx) + s * (py - cy)) / a, (-s * (px - cx) + c * (py - cy)) / b
+    x1, y1 = (c * (goal[0] - cx) + s * (goal[1] - cy)) / a, (
+        -s * (goal[0] - cx) + c * (goal[1] - cy)) / b
+    dx, dy = x1 - x0, y1 - y0
+    t = min(max(-(x0 * dx + y0 * dy) / max(dx * dx + dy * dy, 1e-18), 0.0), 1.0)
+    return math.hypot(x0 + t * dx, y0 + t * dy) < 1.0

@@ -1,0 +1,195 @@
+"""The gradient field of one set of safety zones (§2.2-2.6), at grids and at single points.
+
+``FieldEvaluator`` holds a zone set (the zones as built, or with opened common zones split
+into their members) and evaluates the unit gradient G there:
+
+* the nearest zone m and the second nearest n are used (§2.5, eqs. 15-17): each gives its
+  field (``geometry.fields``: sectors 1-3, tangents, blending ring; the dipole; the APF
+  reference), and the two are blended within +-d_line_max of the boundary line so that G is
+  continuous when the nearest zone changes;
+* inside a merged zone (§2.6, last paragraph) the sector 3 direction blends the common zone's
+  outward normal with the radial escape from its nearest member (``merged_escape``).
+
+``field`` evaluates many points at once (numpy) with the side each point lies on;
+``field_point`` evaluates one point in plain float arithmetic (numpy's per-call overhead
+dominates for a single position) with the passing sides the caller gives. The tests check that
+both give the same gradients.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Dict, Optional, Tuple
+
+from deepc_avoidance.geometry import equations as eq
+from deepc_avoidance.geometry.fields import apf_field, zone_field, zone_field_point
+from deepc_avoidance.geometry.zones import radial_distance, radial_distance_point, ZoneArrays
+from deepc_avoidance.types import GuidanceParams, SafetyZone
+import numpy as np
+
+Pair = Tuple[int, float, int, float]
+"""Nearest and second nearest zone: (index, radial distance [m], index, distance [m])."""
+
+PointField = Tuple[float, float, int, int, float]
+"""(G_x, G_y, sector, nearest zone index, distance to it [m]) at one point."""
+
+
+def ring_width_m(params: GuidanceParams) -> float:
+    """Return the ring width [m]: inside the zone for geometric, outside for the others."""
+    return params.inner_ring_m if params.method == 'geometric' else params.ring_width_m
+
+
+class FieldEvaluator:
+    """The gradient field of one zone set."""
+
+    def __init__(self, params: GuidanceParams, zones: Tuple[SafetyZone, ...],
+                 za: Optional[ZoneArrays] = None) -> None:
+        """Evaluate ``zones`` (``za``: their arrays, when already packed) with ``params``."""
+        self.params = params
+        self.zones = zones
+        self.za = ZoneArrays.of(zones) if za is None else za
+        self._ring_m = ring_width_m(params)
+        self._members: Dict[str, ZoneArrays] = {}
+
+    # --- many points -----------------------------------------------------------------------
+    def field(self, points: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Return G at points (N, 2), each point passing on the side of the axis it lies on."""
+        p, za = self.params, self.za
+        n_pts = len(points)
+        if len(za) == 0:
+            return eq.goal_gradient(points, goal[None, :])
+        d = radial_distance(points, za)                                # (N, Z)
+        rows = np.arange(n_pts)
+        if len(za) == 1:
+            m = np.zeros(n_pts, int)
+            nn = None
+        else:
+            two = np.argpartition(d, 1, axis=1)[:, :2]
+            first_is_m = d[rows, two[:, 0]] <= d[rows, two[:, 1]]
+            m = np.where(first_is_m, two[:, 0], two[:, 1])
+            nn = np.where(first_is_m, two[:, 1], two[:, 0])
+
+        def circulation(idx: np.ndarray) -> np.ndarray:
+            c = za.centre[idx]
+            offset = eq.cross(eq.unit(goal[None, :] - c), points - c)
+            return -np.where(offset >= 0.0, 1.0, -1.0)   # left of the axis -> clockwise
+
+        if p.method == 'apf':
+            return apf_field(points, goal, za, p.apf_influence_m)
+        inside_dir, in_member = self.merged_escape(points, m, d[rows, m])
+        g_m, _ = zone_field(p.method, points, goal, za, m, circulation(m), self._ring_m,
+                            inside_dir)
+        if in_member is not None:
+            g_m = np.where(in_member[:, None], inside_dir, g_m)
+        if nn is None:
+            return g_m
+        g_n, _ = zone_field(p.method, points, goal, za, nn, circulation(nn), self._ring_m)
+        d_m = np.maximum(d[rows, m], 0.0)
+        d_n = np.maximum(d[rows, nn], 0.0)
+        d_mn = np.linalg.norm(za.centre[m] - za.centre[nn], axis=-1)
+        alpha = eq.switching_weight(eq.d_line(d_m, d_n, d_mn), p.d_line_max_m)   # eqs. 15-17
+        return eq.blend(alpha, g_m, g_n)
+
+    def merged_escape(self, points: np.ndarray, m: np.ndarray, d_m: np.ndarray
+                      ) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]:
+        """Escape directions for points inside merged zones (§2.6, last paragraph).
+
+        Inside a common zone the vehicle is led out, and away from the members it covers: the
+        direction blends the outward normal of the common zone (through the point) with the
+        radial escape from the nearest member (eq. 2 of that member), weighted by how close
+        that member is — fully the member's escape inside it, fully the normal from
+        ``inner_ring_m`` outside it on. Returns (directions, inside a member zone): inside a
+        member the escape is used alone (the common zone's inner ring runs along its boundary
+        and would cut through the members there). (None, None) when no point is inside one.
+        """
+        za = self.za
+        mask = za.merged[m] & (d_m < 0.0)
+        if not np.any(mask):
+            return None, None
+        out = np.zeros_like(points)
+        in_member = np.zeros(len(points), bool)
+        reach = max(self.params.inner_ring_m, 1e-6)
+        for i in np.flatnonzero(mask):
+            k = int(m[i])
+            zone = self.zones[k]
+            members = self._members.get(zone.key)
+            if members is None:
+                members = self._members[zone.key] = ZoneArrays.of(zone.member_zones)
+            pt = points[i:i + 1]
+            xt = eq.to_display_space(pt, za.centre[k], za.theta[k], za.a[k], za.b[k])[0]
+            normal = eq.unit(eq.rotate(np.array([xt[0] / za.a[k], xt[1] / za.b[k]]),
+                                       za.theta[k]))
+            dm = radial_distance(pt, members)[0]
+            j = int(np.argmin(dm))
+            away = eq.unit(pt[0] - members.centre[j])
+            w = float(np.clip(1.0 - dm[j] / reach, 0.0, 1.0))
+            direction = eq.unit(w * away + (1.0 - w) * normal)
+            out[i] = direction if np.linalg.norm(direction) > 0.5 else (
+                normal if np.linalg.norm(normal) > 0.5 else np.array([1.0, 0.0]))
+            in_member[i] = dm[j] < 0.0
+        return out, in_member
+
+    # --- one point -------------------------------------------------------------------------
+    def nearest_two(self, px: float, py: float) -> Pair:
+        """Nearest and second nearest zone (index, radial distance [m]); -1 when absent."""
+        rows = self.za.rows
+        if len(rows) > 24:
+            d = radial_distance(np.array([[px, py]]), self.za)[0]
+            two = np.argpartition(d, 1)[:2]
+            i, j = (int(two[0]), int(two[1])) if d[two[0]] <= d[two[1]] else (
+                int(two[1]), int(two[0]))
+            return i, float(d[i]), j, float(d[j])
+        best = (-1, math.inf, -1, math.inf)
+        for k, row in enumerate(rows):
+            dk = radial_distance_point(px, py, row)
+            if dk < best[1]:
+                best = (k, dk, best[0], best[1])
+            elif dk < best[3]:
+                best = (best[0], best[1], k, dk)
+        return best
+
+    def field_point(self, px: float, py: float, goal: Tuple[float, float],
+                    side: Callable[[int], float], pair: Optional[Pair] = None) -> PointField:
+        """Return (G_x, G_y, sector, nearest zone index, distance to it [m]) at one point.
+
+        ``side(i)`` gives zone i's passing side (+1 left of its axis); ``pair`` fixes the zones
+        m and n (their distances are recomputed at this point).
+        """
+        p, za = self.params, self.za
+        gx, gy = goal
+        if not za.rows:
+            n = math.hypot(gx - px, gy - py)
+            return (gx - px) / n, (gy - py) / n, 0, -1, math.inf
+        if pair is None:
+            m, d_m, nn, d_n = self.nearest_two(px, py)
+        else:
+            m, nn = pair[0], pair[2]
+            d_m = radial_distance_point(px, py, za.rows[m])
+            d_n = radial_distance_point(px, py, za.rows[nn]) if nn >= 0 else math.inf
+        if p.method == 'apf':
+            g = apf_field(np.array([[px, py]]), np.array(goal), za, p.apf_influence_m)[0]
+            sector = zone_field_point('dipole', px, py, gx, gy, *za.rows[m], 1.0, 0.0)[2]
+            return float(g[0]), float(g[1]), sector, m, d_m
+        inside_dir, in_member = None, False
+        if d_m < 0.0 and za.merged[m]:
+            esc, inside = self.merged_escape(np.array([[px, py]]), np.array([m]),
+                                             np.array([d_m]))
+            inside_dir, in_member = (float(esc[0, 0]), float(esc[0, 1])), bool(inside[0])
+        ax, ay, sector = zone_field_point(p.method, px, py, gx, gy, *za.rows[m], -side(m),
+                                          self._ring_m, inside_dir)
+        if in_member:
+            ax, ay = inside_dir
+        if nn < 0:
+            return ax, ay, sector, m, d_m
+        bx, by, _ = zone_field_point(p.method, px, py, gx, gy, *za.rows[nn], -side(nn),
+                                     self._ring_m)
+        row_m, row_n = za.rows[m], za.rows[nn]
+        d_mn = math.hypot(row_m[0] - row_n[0], row_m[1] - row_n[1])
+        dl = eq.d_line(max(d_m, 0.0), max(d_n, 0.0), d_mn)                 # eq. (15)
+        dlm = p.d_line_max_m
+        alpha = min(max(0.5 * (1.0 + dl / dlm), 0.0), 1.0) if dlm > 0 else float(dl >= 0.0)
+        wx, wy = alpha * ax + (1.0 - alpha) * bx, alpha * ay + (1.0 - alpha) * by   # eq. (16)
+        n = math.hypot(wx, wy)
+        if n > 1e-9:
+            return wx / n, wy / n, sector, m, d_m
+        return ax, ay, sector, m, d_m

@@ -1,0 +1,79 @@
+"""The course through a reversal: the direction of the turn is latched.
+
+When the gradient points more than ``REVERSAL_RAD`` (90 deg) away from the vehicle's heading (an
+escape from a zone that formed or grew around it), the direction of the turn is latched, and a
+course more than ``MAX_COURSE_OFFSET_RAD`` (135 deg) away is published as heading + 135 deg on
+the latched side. A course near heading + 180 deg is ambiguous to any autopilot that turns by
+wrap(course - yaw): as the gradient swings across the antipode the vehicle would turn left,
+right, left and keep going straight toward the obstacle. The latched direction is the shorter
+turn unless its turning circle (radius cruise / max_turn_rate, up to the new course) cuts into a
+single safety zone deeper than the other one does. The gradient itself is unchanged; the latch
+is released when the gradient is within 90 deg of the heading (either way), and by ``release``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+from deepc_avoidance.geometry.zones import radial_distance, ZoneArrays
+from deepc_avoidance.types import GuidanceParams, wrap_angle
+import numpy as np
+
+REVERSAL_RAD = 0.5 * math.pi
+"""A gradient further than this from the heading latches the direction of the turn [rad]."""
+
+MAX_COURSE_OFFSET_RAD = 0.75 * math.pi
+"""During a latched turn the course is published at most this far from the heading [rad]."""
+
+
+class TurnLatch:
+    """The latched direction of a turn through a reversal (+1 left, -1 right, None: free)."""
+
+    def __init__(self) -> None:
+        """Start unlatched."""
+        self.side: Optional[float] = None
+
+    def release(self) -> None:
+        """Release the latch (reset)."""
+        self.side = None
+
+    def course(self, course: float, yaw: float, px: float, py: float, leaves: ZoneArrays,
+               params: GuidanceParams) -> float:
+        """Return the course setpoint [rad] with the turn direction latched through a reversal.
+
+        ``leaves`` are the single safety zones the turning circles are checked against.
+        """
+        delta = wrap_angle(course - yaw)
+        if self.side is None:
+            if abs(delta) <= REVERSAL_RAD or not math.isfinite(delta):
+                return course
+            self.side = turn_direction(delta, yaw, px, py, leaves, params)
+        to_go = math.fmod(self.side * delta + 2.0 * math.pi, 2.0 * math.pi)
+        if to_go <= REVERSAL_RAD or to_go >= 2.0 * math.pi - REVERSAL_RAD:
+            self.side = None
+            return course
+        if to_go <= MAX_COURSE_OFFSET_RAD:
+            return course
+        return wrap_angle(yaw + self.side * MAX_COURSE_OFFSET_RAD)
+
+
+def turn_direction(delta: float, yaw: float, px: float, py: float, leaves: ZoneArrays,
+                   params: GuidanceParams) -> float:
+    """Return +1 (left) or -1 (right): the shorter turn by ``delta`` unless its circle is worse."""
+    short = 1.0 if delta >= 0.0 else -1.0
+    if len(leaves) == 0:
+        return short
+    radius = params.cruise_speed_mps / params.max_turn_rate_radps
+    depth = {}
+    for side, angle in ((short, abs(delta)), (-short, 2.0 * math.pi - abs(delta))):
+        phi = np.linspace(0.0, angle, max(2, int(math.ceil(angle / 0.15)) + 1))
+        # centre of the turning circle on that side; positions along the arc
+        cx, cy = px - side * radius * math.sin(yaw), py + side * radius * math.cos(yaw)
+        heading = yaw + side * phi
+        arc = np.stack([cx + side * radius * np.sin(heading),
+                        cy - side * radius * np.cos(heading)], axis=-1)
+        depth[side] = float(np.min(radial_distance(arc, leaves)))
+    if depth[short] >= 0.0 or depth[short] >= depth[-short]:
+        return short
+    return -short
