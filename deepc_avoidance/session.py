@@ -20,110 +20,34 @@ and the core's side memory, is counted, and guidance carries on with the new inp
 from __future__ import annotations
 
 from collections import Counter, deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 from typing import Any, Callable, Deque, Dict, Iterable, List, Optional, Tuple
 
-from .adapters import (current_from_msg, CurrentSample, DEFAULT_MAX_MARKERS, goal_from_msg,
+from . import diagnostics as D
+from .adapters import (current_from_msg, CurrentSample, goal_from_msg,
                        GoalSample, marker_updates_from_msg, MarkerUpdate, odom_from_msg,
                        OdomSample, Rejected)
-from .guidance import Guidance, validate_params
+from .guidance import Guidance
+from .params import MAX_CURVATURE_RADIUS_M, SessionParams  # noqa: F401 - re-exported
 from .tracking import ObstacleTracker
-from .types import (BENCHMARK_METHODS, GuidanceOutput, GuidanceParams, Obstacle, SafetyZone,
+from .types import (GuidanceOutput, GuidanceParams, Obstacle, SafetyZone,
                     VehicleState, wrap_angle)
 
 STATES = ('ok', 'no_odom', 'stale_odom', 'no_goal', 'goal_reached', 'error')
 """States of ``TickResult.state``."""
 
-OK, WARN, ERROR = 0, 1, 2
+OK, WARN, ERROR = D.OK, D.WARN, D.ERROR
 """Diagnostic levels (diagnostic_msgs/DiagnosticStatus OK, WARN, ERROR)."""
 
 NEW_GOAL_EPS_M = 1e-3
 """A goal farther than this from the current one is a new goal (restarts guidance) [m]."""
-
-MAX_CURVATURE_RADIUS_M = 1000.0
-"""Largest accepted cruise_speed / turn rate, the radius the zones are shaped to [m]."""
 
 RECENT_REJECTION_S = 5.0
 """Diagnostics WARN for this long after a rejected input [s]."""
 
 IGNORED_REASONS = frozenset({'unsupported_type'})
 """Rejections that are counted but do not make the diagnostics WARN."""
-
-
-@dataclass(frozen=True)
-class SessionParams:
-    """
-    Parameters of a guidance session (the node's parameters of the same meaning).
-
-    :ivar guidance: parameters of the guidance core.
-    :ivar rate_hz: fixed guidance rate [Hz] (used by the caller's timer).
-    :ivar odom_timeout_s: odometry older than this on the caller's clock = no setpoints [s].
-    :ivar obstacle_memory_s: lifetime-0 obstacles not refreshed for this long are forgotten [s].
-    :ivar goal_tolerance_m: goal reached within this distance [m].
-    :ivar world_frame, base_frame: frame ids of the world and body frames.
-    :ivar heading_gain_per_s: heading feedback of ``cmd_vel`` [1/s].
-    :ivar max_markers: markers used per MarkerArray (the rest are counted and dropped).
-    :ivar max_future_s: stamps further ahead of ``now_s`` are rejected [s].
-    :ivar time_jump_s: time going back further than this clears the time-dependent state [s].
-    :ivar velocity_window_s: window of the short obstacle velocity fit [s] (with a 16 s fit).
-    :ivar max_obstacle_speed_mps: faster obstacle velocity fits are rejected [m/s].
-    """
-
-    guidance: GuidanceParams = field(default_factory=GuidanceParams)
-    rate_hz: float = 10.0
-    odom_timeout_s: float = 1.0
-    obstacle_memory_s: float = 60.0
-    goal_tolerance_m: float = 5.0
-    world_frame: str = 'map'
-    base_frame: str = 'base_link'
-    heading_gain_per_s: float = 0.5
-    max_markers: int = DEFAULT_MAX_MARKERS
-    max_future_s: float = 1.0
-    time_jump_s: float = 1.0
-    velocity_window_s: float = 5.0
-    max_obstacle_speed_mps: float = 15.0
-
-    def problems(self, methods: Iterable[str] = BENCHMARK_METHODS) -> List[str]:
-        """
-        Return the violated rules (single values and cross-parameter), empty if valid.
-
-        :param methods: accepted values of ``guidance.method``.
-        """
-        g = self.guidance
-        out: List[str] = []
-        methods = tuple(methods)
-        if g.method not in methods:
-            out.append(f'method {g.method!r} is not one of {", ".join(methods)}')
-        else:
-            try:
-                validate_params(g)
-            except ValueError as exc:
-                out.append(str(exc))
-        positive = {
-            'rate_hz': self.rate_hz, 'odom_timeout': self.odom_timeout_s,
-            'obstacle_memory': self.obstacle_memory_s, 'goal_tolerance': self.goal_tolerance_m,
-            'velocity_window': self.velocity_window_s,
-            'max_obstacle_speed': self.max_obstacle_speed_mps, 'time_jump': self.time_jump_s,
-        }
-        non_negative = {'heading_gain': self.heading_gain_per_s, 'max_future': self.max_future_s}
-        for name, value in positive.items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-                out.append(f'{name} must be a finite number > 0 (got {value!r})')
-        for name, value in non_negative.items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
-                out.append(f'{name} must be a finite number >= 0 (got {value!r})')
-        if self.max_markers < 1:
-            out.append(f'max_markers must be >= 1 (got {self.max_markers})')
-        if not self.world_frame.strip('/') or not self.base_frame.strip('/'):
-            out.append('world_frame and base_frame must not be empty')
-        elif self.world_frame.strip('/') == self.base_frame.strip('/'):
-            out.append(f'world_frame and base_frame must differ (both {self.world_frame!r})')
-        if not out and g.min_curvature_radius_m > MAX_CURVATURE_RADIUS_M:
-            # geometric shapes every zone to this curvature radius: kilometres are a typo.
-            out.append(f'cruise_speed / min(design_turn_rate, max_turn_rate) = '
-                       f'{g.min_curvature_radius_m:g} m exceeds {MAX_CURVATURE_RADIUS_M:g} m')
-        return out
 
 
 @dataclass(frozen=True)
@@ -154,14 +78,6 @@ def cmd_vel_turn_rate(course_rad: float, yaw_rad: float, turn_rate_radps: float,
     if not math.isfinite(value):
         return 0.0
     return max(-max_turn_rate_radps, min(max_turn_rate_radps, value))
-
-
-def _loiter_text(circle: Optional[Tuple[float, float, float, float]]) -> str:
-    """Diagnostics text of the loiter beside a goal zone: centre, radius, sense."""
-    if circle is None:
-        return 'none'
-    sense = 'counter-clockwise' if circle[3] > 0 else 'clockwise'
-    return f'centre ({circle[0]:.1f}, {circle[1]:.1f}) m, radius {circle[2]:.1f} m, {sense}'
 
 
 def _output_finite(out: GuidanceOutput) -> bool:
@@ -486,63 +402,49 @@ class GuidanceSession:
         """Return (level 0/1/2, message, key/values) describing the session at ``now_s``."""
         state = self.last_state
         out = self.last_output
-        zones = self.zones if state == 'ok' else ()
         age = self.odom_age_s(now_s)
-        distance = self.distance_to_goal_m()
-        last_us, mean_us, max_us = self.compute_time_us()
-
-        def fmt(value: Optional[float], digits: int = 3) -> str:
-            return 'n/a' if value is None or not math.isfinite(value) else f'{value:.{digits}f}'
-
-        values: Dict[str, str] = {
-            'state': state,
-            'method': self.params.guidance.method,
-            'obstacles tracked': str(len(self.obstacles)),
-            'zones': str(len(zones)),
-            'merged zones': str(sum(1 for z in zones if z.merged)),
-            'opened merged zones': str(len(getattr(self.core, 'open_zones', ())))
-            if state == 'ok' else '0',
-            'active sector': str(out.sector) if out is not None else 'n/a',
-            'active zone': (out.active_zone or 'none') if out is not None else 'n/a',
-            'inside safety zone': str(bool(out and out.inside_zone)).lower(),
-            'goal in zone': str(bool(out and out.goal_in_zone)).lower(),
-            'goal loiter circle': _loiter_text(getattr(self.core, 'loiter_circle', None))
-            if state == 'ok' else 'none',
-            'odometry age [s]': fmt(age),
-            'distance to goal [m]': fmt(distance, 2),
-            'compute time per step [us]': fmt(last_us, 1),
-            'compute time mean [us]': fmt(mean_us, 1),
-            'compute time max [us]': fmt(max_us, 1),
-            'rejected messages': str(sum(self.rejected.values())),
-            'duplicate ids': str(self.tracker.counters['duplicate_id']),
-            'velocity jumps': str(self.tracker.counters['velocity_jump']),
-            'time jumps': str(self.counters['time_jump']),
-            'steps': str(self.counters['steps']),
-        }
-        for reason in sorted(self.rejected):
-            values[f'rejected: {reason}'] = str(self.rejected[reason])
-        if self.last_error:
-            values['last error'] = self.last_error
-
-        if state == 'no_odom':
-            level, message = ERROR, 'no odometry received'
-        elif state == 'stale_odom':
-            level, message = ERROR, f'odometry stale ({fmt(age, 2)} s old)'
-        elif state == 'error':
-            level, message = ERROR, f'guidance step failed: {self.last_error or "bad clock"}'
-        elif state == 'no_goal':
-            level, message = OK, 'waiting for a goal'
-        elif state == 'goal_reached':
-            level, message = OK, 'goal reached'
-        elif out is not None and out.inside_zone:
-            level, message = WARN, 'inside a safety zone: radial escape'
-        elif out is not None and out.goal_in_zone:
-            level, message = WARN, 'goal inside a safety zone' + (
-                ': loitering beside it' if values['goal loiter circle'] != 'none' else '')
-        else:
-            level, message = OK, 'guiding'
+        values = self._diagnostic_values(state, out, age)
+        level, message = D.status(state, out, age_s=age,
+                                  loitering=values[D.GOAL_LOITER_CIRCLE] != D.NONE,
+                                  last_error=self.last_error)
         if (level == OK and self._last_reject_s is not None
                 and 0.0 <= now_s - self._last_reject_s < RECENT_REJECTION_S):
             level = WARN
             message = f'{message}; rejected input ({self._last_reject_reason})'
         return level, message, values
+
+    def _diagnostic_values(self, state: str, out: Optional[GuidanceOutput],
+                           age_s: Optional[float]) -> Dict[str, str]:
+        """Return the key/values of the diagnostics (keys: ``deepc_avoidance.diagnostics``)."""
+        zones = self.zones if state == 'ok' else ()
+        last_us, mean_us, max_us = self.compute_time_us()
+        values: Dict[str, str] = {
+            D.STATE: state,
+            D.METHOD: self.params.guidance.method,
+            D.OBSTACLES_TRACKED: str(len(self.obstacles)),
+            D.ZONES: str(len(zones)),
+            D.MERGED_ZONES: str(sum(1 for z in zones if z.merged)),
+            D.OPENED_MERGED_ZONES: str(len(getattr(self.core, 'open_zones', ())))
+            if state == 'ok' else '0',
+            D.ACTIVE_SECTOR: str(out.sector) if out is not None else D.NOT_AVAILABLE,
+            D.ACTIVE_ZONE: (out.active_zone or D.NONE) if out is not None else D.NOT_AVAILABLE,
+            D.INSIDE_SAFETY_ZONE: str(bool(out and out.inside_zone)).lower(),
+            D.GOAL_IN_ZONE: str(bool(out and out.goal_in_zone)).lower(),
+            D.GOAL_LOITER_CIRCLE: D.loiter_text(getattr(self.core, 'loiter_circle', None))
+            if state == 'ok' else D.NONE,
+            D.ODOMETRY_AGE_S: D.fmt(age_s),
+            D.DISTANCE_TO_GOAL_M: D.fmt(self.distance_to_goal_m(), 2),
+            D.COMPUTE_TIME_US: D.fmt(last_us, 1),
+            D.COMPUTE_TIME_MEAN_US: D.fmt(mean_us, 1),
+            D.COMPUTE_TIME_MAX_US: D.fmt(max_us, 1),
+            D.REJECTED_MESSAGES: str(sum(self.rejected.values())),
+            D.DUPLICATE_IDS: str(self.tracker.counters['duplicate_id']),
+            D.VELOCITY_JUMPS: str(self.tracker.counters['velocity_jump']),
+            D.TIME_JUMPS: str(self.counters['time_jump']),
+            D.STEPS: str(self.counters['steps']),
+        }
+        for reason in sorted(self.rejected):
+            values[f'{D.REJECTED_PREFIX}{reason}'] = str(self.rejected[reason])
+        if self.last_error:
+            values[D.LAST_ERROR] = self.last_error
+        return values

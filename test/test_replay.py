@@ -6,8 +6,9 @@ from pathlib import Path
 import shutil
 
 from deepc_avoidance import bag as B
-from deepc_avoidance.cli import replay as R
-from deepc_avoidance.session import GuidanceSession, SessionParams
+from deepc_avoidance import replay as R
+from deepc_avoidance.cli import replay as C
+from deepc_avoidance.session import cmd_vel_turn_rate, GuidanceSession, SessionParams
 from deepc_avoidance.types import GuidanceParams, wrap_angle
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -73,7 +74,7 @@ class _OutReader:
 
 
 def _run(capsys, *argv):
-    rc = R.main([str(a) for a in argv])
+    rc = C.main([str(a) for a in argv])
     out, err = capsys.readouterr()
     return rc, out, err
 
@@ -307,8 +308,8 @@ def _node_like_recording(params, *, phase_ns=49_900_000, duration_s=30.0, t0_ns=
             continue
         out, odom = res.output, session.odom
         stamp = int(round(res.odom_stamp_s * 1e9))  # the node's float round trip
-        wz = R.cmd_vel_turn_rate(out.course_rad, odom.yaw_rad, out.turn_rate_radps,
-                                 params.heading_gain_per_s, params.guidance.max_turn_rate_radps)
+        wz = cmd_vel_turn_rate(out.course_rad, odom.yaw_rad, out.turn_rate_radps,
+                               params.heading_gain_per_s, params.guidance.max_turn_rate_radps)
         log_ns = tick_ns + 300_000
         records += [
             ('/guidance/course', B.float64_msg(out.course_rad), log_ns),
@@ -337,7 +338,7 @@ def test_compare_passes_on_a_node_like_recording_and_a_perturbed_parameter_fails
     good = _params_file(tmp_path / 'good.yaml', '/**', method='geometric_2005',
                         vehicle_length=4.0, max_turn_rate=0.15)
     rc, out, err = _run(capsys, bag, '--params', good, '--compare', '--tolerance', '1e-12')
-    assert rc == R.EXIT_OK, out + err
+    assert rc == C.EXIT_OK, out + err
     assert 'compare PASSED' in out and '0 without' not in out
     assert 'BEYOND' not in out
     # The replay is the node's step for the same odometry sample: equal to the last bit.
@@ -354,11 +355,11 @@ def test_compare_passes_on_a_node_like_recording_and_a_perturbed_parameter_fails
     bad = _params_file(tmp_path / 'bad.yaml', 'guidance_node', method='geometric_2005',
                        vehicle_length=4.0, max_turn_rate=0.15, safety_factor=3.0)
     rc, out, err = _run(capsys, bag, '--params', bad, '--compare')
-    assert rc == R.EXIT_COMPARE_FAILED
+    assert rc == C.EXIT_COMPARE_FAILED
     assert 'compare FAILED' in out and 'BEYOND TOLERANCE' in out
     # --method overrides the file: a different method fails too.
     rc, out, _ = _run(capsys, bag, '--params', good, '--method', 'geometric', '--compare')
-    assert rc == R.EXIT_COMPARE_FAILED
+    assert rc == C.EXIT_COMPARE_FAILED
 
 
 def test_compare_on_wall_clock_stamps_of_a_vehicle(tmp_path):
@@ -376,7 +377,7 @@ def test_compare_on_wall_clock_stamps_of_a_vehicle(tmp_path):
 def test_compare_without_recorded_outputs_is_an_error(tmp_path, capsys):
     bag = _write(tmp_path / 'in', _straight_run(n=10))
     rc, out, err = _run(capsys, bag, '--compare')
-    assert rc == R.EXIT_ERROR and 'no recorded guidance/gradient' in err
+    assert rc == C.EXIT_ERROR and 'no recorded guidance/gradient' in err
     assert len(err.strip().splitlines()) == 1
 
 
@@ -406,7 +407,7 @@ def test_params_file_forms_and_errors(tmp_path, capsys):
     cases.append((tmp_path / 'bad.yaml', 'invalid YAML'))
     for path, reason in cases:
         rc, out, err = _run(capsys, bag, '--params', path)
-        assert rc == R.EXIT_ERROR and reason in err, err
+        assert rc == C.EXIT_ERROR and reason in err, err
         assert len(err.strip().splitlines()) == 1
 
 
@@ -457,7 +458,7 @@ def test_bad_bags_give_one_clear_line_and_leave_no_output(tmp_path, capsys):
     for bag, reason in _error_cases(work):
         rc, out, err = _run(capsys, bag, '--out', outdir / 'bag', '--summary',
                             outdir / 's.json', '--plot', outdir / 'p.png', '--compare')
-        assert rc == R.EXIT_ERROR, (bag, out, err)
+        assert rc == C.EXIT_ERROR, (bag, out, err)
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith('replay: error: ') and reason in lines[0]
         assert list(outdir.iterdir()) == [], bag  # nothing half-written, no temporary files
@@ -467,13 +468,13 @@ def test_existing_out_dir_and_bad_flags_are_refused(tmp_path, capsys):
     bag = _write(tmp_path / 'in', _straight_run(n=10))
     (tmp_path / 'taken').mkdir()
     rc, _, err = _run(capsys, bag, '--out', tmp_path / 'taken')
-    assert rc == R.EXIT_ERROR and 'exists already' in err
+    assert rc == C.EXIT_ERROR and 'exists already' in err
     rc, _, err = _run(capsys, bag, '--tolerance', 'nan')
-    assert rc == R.EXIT_ERROR and '--tolerance' in err
+    assert rc == C.EXIT_ERROR and '--tolerance' in err
     rc, _, err = _run(capsys, bag, '--with-inputs')
-    assert rc == R.EXIT_ERROR and 'needs --out' in err
+    assert rc == C.EXIT_ERROR and 'needs --out' in err
     rc, _, err = _run(capsys, bag, '--method', 'magic')
-    assert rc == R.EXIT_ERROR and len(err.strip().splitlines()) == 1
+    assert rc == C.EXIT_ERROR and len(err.strip().splitlines()) == 1
     rc, out, _ = _run(capsys, '--help')
     assert rc == 0 and '--compare' in out and '--odom-topic' in out
 
@@ -497,7 +498,7 @@ def test_shipped_bag_replays_within_tolerance_with_compare(bag, capsys):
     argv = [bag, '--compare', '--no-progress'] + (['--params', params] if params.is_file()
                                                   else [])
     rc, out, err = _run(capsys, *argv)
-    assert rc == R.EXIT_OK, out + err
+    assert rc == C.EXIT_OK, out + err
     assert 'compare PASSED' in out
 
 
@@ -508,7 +509,7 @@ def test_shipped_bag_fails_compare_with_a_perturbed_safety_factor(bag, tmp_path,
     values['safety_factor'] = float(values.get('safety_factor', 2.0)) + 1.0
     perturbed = _params_file(tmp_path / 'p.yaml', 'guidance_node', **values)
     rc, out, err = _run(capsys, bag, '--params', perturbed, '--compare', '--no-progress')
-    assert rc == R.EXIT_COMPARE_FAILED, out + err
+    assert rc == C.EXIT_COMPARE_FAILED, out + err
     assert 'BEYOND TOLERANCE' in out
 
 

@@ -35,6 +35,7 @@ import time
 from typing import Any, Dict, List, Optional
 
 from deepc_avoidance.atomic import write_json_atomic
+from deepc_avoidance.params import scenario_values
 from deepc_avoidance.sim.metrics import format_row
 from deepc_avoidance.sim.scenario import load_scenario, Scenario, ScenarioError
 from deepc_avoidance.types import METHODS
@@ -113,13 +114,8 @@ def _ros_env() -> Dict[str, str]:
 
 def guidance_command(scenario: Scenario, method: str) -> List[str]:
     """Command line of the guidance_node process for a scenario."""
-    v = scenario.vehicle
-    params = {
-        'use_sim_time': 'true', 'method': method,
-        'vehicle_length': _float_arg(v.length), 'cruise_speed': _float_arg(v.cruise_speed),
-        'max_turn_rate': _float_arg(v.max_turn_rate), 'heading_gain': _float_arg(v.heading_gain),
-        'goal_tolerance': _float_arg(scenario.goal_tolerance),
-    }
+    params = {'use_sim_time': 'true', 'method': method}
+    params.update((name, _float_arg(value)) for name, value in scenario_values(scenario).items())
     cmd = [sys.executable, '-m', 'deepc_avoidance.ros.guidance_node', '--ros-args']
     for name, value in params.items():
         cmd += ['-p', f'{name}:={value}']

@@ -21,9 +21,10 @@ import sys
 from typing import List, Optional, Sequence
 
 from deepc_avoidance.guidance import Guidance
+from deepc_avoidance.params import scenario_session_params
 from deepc_avoidance.plotting import save_figure
 from deepc_avoidance.sim.scenario import load_scenario, Scenario, ScenarioError
-from deepc_avoidance.types import GuidanceParams, METHODS
+from deepc_avoidance.types import METHODS
 
 import matplotlib
 matplotlib.use('Agg')
@@ -36,10 +37,7 @@ ALL_METHODS = METHODS + ('apf',)
 
 def guidance_for(scenario: Scenario, method: str) -> Guidance:
     """Return a Guidance configured from the scenario's vehicle, with its obstacles at t = 0."""
-    v = scenario.vehicle
-    g = Guidance(GuidanceParams(method=method, vehicle_length_m=v.length,
-                                cruise_speed_mps=v.cruise_speed,
-                                max_turn_rate_radps=v.max_turn_rate))
+    g = Guidance(scenario_session_params(scenario, method).guidance)
     g.set_world(scenario.obstacles_at(0.0), scenario.current.at(0.0))
     return g
 

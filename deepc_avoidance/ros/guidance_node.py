@@ -28,56 +28,15 @@ from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 from . import messages, node_params
-from ..session import GuidanceSession, SessionParams
+from ..params import GUIDANCE_NODE, session_params, usage
+from ..session import GuidanceSession
+from ..text import one_line
 from ..types import GuidanceParams, METHODS
 
-# name: (default, description, unit, (min, max) or None)
-PARAMETERS: Dict[str, Tuple[Any, str, str, Optional[Tuple[float, float]]]] = {
-    'rate_hz': (10.0, 'fixed guidance rate', 'Hz', (0.1, 100.0)),
-    'method': ('geometric', 'guidance method: ' + ', '.join(METHODS), '', None),
-    'vehicle_length': (5.8, 'vehicle length L', 'm', (0.1, 500.0)),
-    'safety_factor': (2.0, 'n: safety zone = obstacle enlarged by n * vehicle_length (par. 2.1)',
-                      '', (0.0, 20.0)),
-    'cruise_speed': (2.0, 'cruise speed v_cruise for v_rel (eq. 8) and cmd_vel linear.x', 'm/s',
-                     (0.01, 50.0)),
-    'max_turn_rate': (0.1, 'saturation of guidance/turn_rate and guidance/cmd_vel', 'rad/s',
-                      (0.001, 5.0)),
-    'heading_gain': (0.5, 'heading feedback gain of guidance/cmd_vel', '1/s', (0.0, 20.0)),
-    'goal_tolerance': (5.0, 'goal reached within this distance', 'm', (0.01, 10000.0)),
-    'odom_timeout': (1.0, 'odometry older than this on the node clock = no setpoints', 's',
-                     (0.01, 3600.0)),
-    'obstacle_memory': (60.0, 'obstacles (lifetime 0) not refreshed for this long are forgotten',
-                        's', (0.1, 86400.0)),
-    'world_frame': ('map', 'world frame id (ENU)', '', None),
-    'base_frame': ('base_link', 'body frame id (x forward, y left)', '', None),
-    'design_turn_rate': (0.1, 'turn rate the geometric zones are shaped for: boundary curvature '
-                         'radius >= cruise_speed / min(design_turn_rate, max_turn_rate)',
-                         'rad/s', (0.001, 5.0)),
-    'ring_width': (5.8, 'R_slid - R: blending ring outside the zone of geometric_2005 (eq. 5); '
-                   '0 = no ring', 'm', (0.0, 1000.0)),
-    'inner_ring': (11.6, 'width of the blending ring of geometric, inside the zone from R - w '
-                   'to R', 'm', (0.0, 1000.0)),
-    'd_line_max': (10.0, 'half width of the switching band between two zones (eq. 16)', 'm',
-                   (0.0, 1000.0)),
-    'side_hysteresis': (5.8, 'lateral distance beyond the symmetry axis before the passing side '
-                        'of a zone may change', 'm', (0.0, 1000.0)),
-    'polygon_vertices': (16, 'vertices of the polygon circumscribing each zone before merging '
-                         '(eqs. 18-19), a multiple of 4', '', (4, 256)),
-    'max_markers': (5000, 'markers used per MarkerArray; the rest are counted and dropped', '',
-                    (1, 1000000)),
-    'future_stamp_tolerance': (1.0, 'stamps further ahead of the node clock are rejected', 's',
-                               (0.0, 3600.0)),
-    'velocity_window': (5.0, 'window of the short obstacle velocity fit (a 16 s fit is made '
-                        'too; the one with the smaller standard error is used)', 's',
-                        (0.1, 600.0)),
-    'max_obstacle_speed': (15.0, 'obstacle velocity fits above this are rejected as jumps',
-                           'm/s', (0.1, 100.0)),
-    'markers_rate_hz': (2.0, 'publication rate of guidance/markers (0 = off)', 'Hz',
-                        (0.0, 100.0)),
-    'diagnostics_period': (1.0, 'period of /diagnostics (also published on state changes)', 's',
-                           (0.1, 60.0)),
-}
+PARAMETERS = GUIDANCE_NODE
+"""The node's parameters (``deepc_avoidance.params.GUIDANCE_NODE``)."""
 
+NAMES = tuple(p.name for p in PARAMETERS)
 
 ZONES_REDRAW_S = 5.0
 """Unchanged zones are redrawn this often, for RViz/Foxglove instances that join late [s]."""
@@ -85,37 +44,6 @@ ZONES_REDRAW_S = 5.0
 
 class ConfigError(Exception):
     """A parameter set the node cannot start with (one-line message)."""
-
-
-def session_params(values: Dict[str, Any]) -> SessionParams:
-    """Build the session parameters from the node's parameter values (by name)."""
-    guidance = GuidanceParams(
-        method=str(values['method']),
-        vehicle_length_m=float(values['vehicle_length']),
-        safety_factor=float(values['safety_factor']),
-        cruise_speed_mps=float(values['cruise_speed']),
-        max_turn_rate_radps=float(values['max_turn_rate']),
-        design_turn_rate_radps=float(values['design_turn_rate']),
-        ring_width_m=float(values['ring_width']),
-        inner_ring_m=float(values['inner_ring']),
-        d_line_max_m=float(values['d_line_max']),
-        side_hysteresis_m=float(values['side_hysteresis']),
-        polygon_vertices=int(values['polygon_vertices']),
-    )
-    return SessionParams(
-        guidance=guidance,
-        rate_hz=float(values['rate_hz']),
-        odom_timeout_s=float(values['odom_timeout']),
-        obstacle_memory_s=float(values['obstacle_memory']),
-        goal_tolerance_m=float(values['goal_tolerance']),
-        world_frame=str(values['world_frame']),
-        base_frame=str(values['base_frame']),
-        heading_gain_per_s=float(values['heading_gain']),
-        max_markers=int(values['max_markers']),
-        max_future_s=float(values['future_stamp_tolerance']),
-        velocity_window_s=float(values['velocity_window']),
-        max_obstacle_speed_mps=float(values['max_obstacle_speed']),
-    )
 
 
 class GuidanceNode(Node):
@@ -128,16 +56,12 @@ class GuidanceNode(Node):
         :raises ConfigError: when the start parameters are invalid.
         """
         super().__init__('guidance_node', **kwargs)
-        for name, (default, description, unit, bounds) in PARAMETERS.items():
+        for param in PARAMETERS:
             try:
-                self.declare_parameter(name, default,
-                                       node_params.descriptor(
-                                           name, default, description, unit, bounds,
-                                           int_step=4 if name == 'polygon_vertices' else 1,
-                                           choices=METHODS if name == 'method' else ()))
+                self.declare_parameter(param.name, param.default, node_params.descriptor(param))
             except (InvalidParameterTypeException, InvalidParameterValueException,
                     ParameterException) as exc:
-                raise ConfigError(f'parameter {name}: {_one_line(exc)}') from None
+                raise ConfigError(f'parameter {param.name}: {_one_line(exc)}') from None
         values = self._values()
         params = session_params(values)
         problems = params.problems(METHODS)
@@ -180,7 +104,7 @@ class GuidanceNode(Node):
     # -- parameters -------------------------------------------------------------------------
 
     def _values(self, overrides: Optional[List[Parameter]] = None) -> Dict[str, Any]:
-        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        values = {name: self.get_parameter(name).value for name in NAMES}
         for parameter in overrides or ():
             if parameter.name in values:
                 values[parameter.name] = parameter.value
@@ -200,7 +124,7 @@ class GuidanceNode(Node):
     def _post_set_parameters(self, parameters: List[Parameter]) -> None:
         """Apply accepted updates: they take effect on the next step."""
         names = {p.name for p in parameters}
-        if not names & set(PARAMETERS):
+        if not names & set(NAMES):
             return
         values = self._values()
         old_rate = self.session.params.rate_hz
@@ -367,8 +291,7 @@ class GuidanceNode(Node):
 
 
 def _one_line(exc: BaseException) -> str:
-    text = ' '.join(str(exc).split())
-    return text or type(exc).__name__
+    return one_line(exc, max_chars=None, empty=type(exc).__name__)
 
 
 USAGE = """usage: guidance_node [-h] [--ros-args -p NAME:=VALUE ... --params-file FILE ...]
@@ -384,7 +307,7 @@ parameters (ROS parameters, --ros-args -p NAME:=VALUE):
 def main(args: Optional[List[str]] = None) -> int:
     """Run guidance_node until shutdown; return the exit code."""
     if node_params.wants_help(list(sys.argv if args is None else args)):
-        print(node_params.usage(USAGE, PARAMETERS))
+        print(usage(USAGE, PARAMETERS))
         return 0
     rclpy.init(args=args)
     node: Optional[GuidanceNode] = None

@@ -1,19 +1,22 @@
 """
-Message builders of guidance_node: setpoints, cmd_vel, RViz/Foxglove markers, diagnostics.
+Message builders of the nodes (guidance_node and sim_vehicle).
 
-Pure functions from plain values (``GuidanceOutput``, ``SafetyZone``) to ROS message objects.
-Every builder refuses to put a non-finite number into a message: the setpoint builders return
-None instead, the marker builders skip the offending marker.
+guidance_node: setpoints, cmd_vel, RViz/Foxglove markers, diagnostics; sim_vehicle: odometry,
+current, goal, sonar and ground-truth markers. Pure functions from plain values
+(``GuidanceOutput``, ``SafetyZone``, vehicle states) to ROS message objects. Every guidance
+builder refuses to put a non-finite number into a message: the setpoint builders return None
+instead, the marker builders skip the offending marker.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Dict, Iterable, List, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point, TwistStamped, Vector3Stamped
+from geometry_msgs.msg import Point, PoseStamped, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
 from std_msgs.msg import ColorRGBA, Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -267,3 +270,66 @@ def diagnostic_array(level: int, message: str, values: Dict[str, str], stamp: Ti
     out.header.stamp = stamp
     out.status = [status]
     return out
+
+
+# -- sim_vehicle ----------------------------------------------------------------------------------
+
+def duration_from_s(t_s: float) -> Duration:
+    """Return a builtin_interfaces/Duration for ``t_s`` seconds (clamped at 0)."""
+    sec = int(math.floor(max(0.0, t_s)))
+    return Duration(sec=sec, nanosec=int((max(0.0, t_s) - sec) * 1e9))
+
+
+def marker_from_fields(fields: Mapping[str, Any]) -> Marker:
+    """Return a Marker from the plain fields of ``sim.sonar.marker_fields`` / ``truth_...``."""
+    m = Marker()
+    m.header.frame_id = fields['frame_id']
+    m.header.stamp = time_from_s(fields['stamp_s'])
+    m.ns = fields['ns']
+    m.id = int(fields['id'])
+    m.type = int(fields['type'])
+    m.action = int(fields['action'])
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in
+                                                               fields['position'])
+    q = fields['orientation']
+    m.pose.orientation.x, m.pose.orientation.y = float(q[0]), float(q[1])
+    m.pose.orientation.z, m.pose.orientation.w = float(q[2]), float(q[3])
+    m.scale.x, m.scale.y, m.scale.z = (float(v) for v in fields['scale'])
+    c = fields['color']
+    m.color.r, m.color.g, m.color.b, m.color.a = (float(v) for v in c)
+    m.lifetime = duration_from_s(fields['lifetime_s'])
+    return m
+
+
+def odometry_msg(state: Any, t_s: float, world_frame: str, base_frame: str) -> Odometry:
+    """Return the Odometry of a vehicle state: pose in the world frame, twist in the body frame."""
+    msg = Odometry()
+    msg.header.frame_id = world_frame
+    msg.header.stamp = time_from_s(t_s)
+    msg.child_frame_id = base_frame
+    msg.pose.pose.position.x, msg.pose.pose.position.y = state.x_m, state.y_m
+    msg.pose.pose.orientation.z = math.sin(0.5 * state.yaw_rad)
+    msg.pose.pose.orientation.w = math.cos(0.5 * state.yaw_rad)
+    u, w = state.body_velocity()
+    msg.twist.twist.linear.x, msg.twist.twist.linear.y = u, w
+    msg.twist.twist.angular.z = state.turn_rate_radps
+    return msg
+
+
+def current_msg(current_xy: Tuple[float, float], t_s: float, world_frame: str) -> TwistStamped:
+    """Return the sea current as a TwistStamped in the world frame [m/s]."""
+    msg = TwistStamped()
+    msg.header.frame_id = world_frame
+    msg.header.stamp = time_from_s(t_s)
+    msg.twist.linear.x, msg.twist.linear.y = current_xy
+    return msg
+
+
+def goal_msg(goal_xy: Tuple[float, float], t_s: float, world_frame: str) -> PoseStamped:
+    """Return the goal as a PoseStamped in the world frame."""
+    msg = PoseStamped()
+    msg.header.frame_id = world_frame
+    msg.header.stamp = time_from_s(t_s)
+    msg.pose.position.x, msg.pose.position.y = goal_xy
+    msg.pose.orientation.w = 1.0
+    return msg

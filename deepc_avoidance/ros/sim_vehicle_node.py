@@ -1,7 +1,8 @@
 """
 sim_vehicle: simulated AUV, sea current, obstacle world and sonar as a ROS 2 node.
 
-A thin shell around the pure simulator (``deepc_avoidance.sim``): it owns simulated time and
+A thin shell around the simulation stepper (``deepc_avoidance.sim.stepper``, the same one as the
+offline runner's; messages from ``ros/messages.py``): it owns simulated time and
 publishes it on ``/clock``; every ``sim_dt`` seconds of simulated time (``sim_dt /
 real_time_factor`` wall seconds) it steps the vehicle model with the heading autopilot following
 the latest ``guidance/course`` with ``guidance/turn_rate`` as feed-forward, and publishes:
@@ -39,7 +40,6 @@ import sys
 import time
 from typing import Any, Dict, List, Optional
 
-from builtin_interfaces.msg import Duration
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
@@ -52,45 +52,22 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
-from . import node_params
+from . import messages, node_params
 from .messages import time_from_s
+from .. import diagnostics
 from ..atomic import write_json_atomic
-from ..sim.metrics import format_row, result_row
-from ..sim.runner import vehicle_params
-from ..sim.scenario import load_scenario, ScenarioError
-from ..sim.sonar import marker_fields, Sonar, truth_marker_fields
-from ..sim.vehicle import Vehicle
-from ..sim.world import World
+from ..params import SIM_VEHICLE, usage
+from ..sim.metrics import format_row
+from ..sim.scenario import load_scenario, Scenario, ScenarioError
+from ..sim.sonar import marker_fields, truth_marker_fields
+from ..sim.stepper import SimStepper
 
-# name: (default, description, unit, (min, max) or None)
-PARAMETERS: Dict[str, Any] = {
-    'scenario': ('', 'scenario YAML file (required)', '', None),
-    'summary': ('', 'summary JSON written at the end ("" = none)', '', None),
-    'method': ('geometric', 'method name for the summary (the guidance diagnostics win)', '',
-               None),
-    'real_time_factor': (1.0, 'simulated seconds per wall second', '', (0.01, 1000.0)),
-    'sim_dt': (0.05, 'simulation step', 's', (0.001, 1.0)),
-    'odom_rate_hz': (20.0, 'odometry rate (at most 1 / sim_dt)', 'Hz', (0.1, 1000.0)),
-    'current_rate_hz': (1.0, 'current rate', 'Hz', (0.01, 100.0)),
-    'obstacles_frame': ('world', 'frame of the sonar markers: world or body', '', None),
-    'world_frame': ('map', 'world frame id (ENU)', '', None),
-    'base_frame': ('base_link', 'body frame id (x forward, y left)', '', None),
-    'seed': (0, 'seed of the sonar noise and dropouts', '', (0, 2 ** 31 - 1)),
-    'setpoint_timeout': (1.0, 'setpoints older than this: hold the course, no feed-forward',
-                         's', (0.01, 100.0)),
-    'max_setpoint_lag': (0.25, 'once setpoints flow, simulated time waits (up to 2 s wall) when '
-                         'the newest is older than this (a CPU-starved guidance at a high '
-                         'real-time factor still steers at its rate; 0: never wait)', 's',
-                         (0.0, 100.0)),
-    'wait_for_subscribers': (1, 'subscribers of odom to wait for before starting (the guidance, '
-                             'plus e.g. a recorder)', '', (0, 1000)),
-    'start_file': ('', 'also wait until this file exists (a start signal from a supervisor such '
-                   'as closed_loop; "" = none)', '', None),
-    'wait_for_guidance': (10.0, 'wall time to wait for the guidance before starting (0: none)',
-                          's', (0.0, 600.0)),
-}
+PARAMETERS = SIM_VEHICLE
+"""The node's parameters (``deepc_avoidance.params.SIM_VEHICLE``)."""
+
+NAMES = tuple(p.name for p in PARAMETERS)
 
 
 SYNC_WAIT_WALL_S = 2.0
@@ -99,31 +76,6 @@ SYNC_WAIT_WALL_S = 2.0
 
 class ConfigError(Exception):
     """Invalid start parameters or scenario (one-line message)."""
-
-
-def _duration(t_s: float) -> Duration:
-    sec = int(math.floor(max(0.0, t_s)))
-    return Duration(sec=sec, nanosec=int((max(0.0, t_s) - sec) * 1e9))
-
-
-def _marker(fields: Dict[str, Any]) -> Marker:
-    m = Marker()
-    m.header.frame_id = fields['frame_id']
-    m.header.stamp = time_from_s(fields['stamp_s'])
-    m.ns = fields['ns']
-    m.id = int(fields['id'])
-    m.type = int(fields['type'])
-    m.action = int(fields['action'])
-    m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in
-                                                               fields['position'])
-    q = fields['orientation']
-    m.pose.orientation.x, m.pose.orientation.y = float(q[0]), float(q[1])
-    m.pose.orientation.z, m.pose.orientation.w = float(q[2]), float(q[3])
-    m.scale.x, m.scale.y, m.scale.z = (float(v) for v in fields['scale'])
-    c = fields['color']
-    m.color.r, m.color.g, m.color.b, m.color.a = (float(v) for v in c)
-    m.lifetime = _duration(fields['lifetime_s'])
-    return m
 
 
 class SimVehicleNode(Node):
@@ -136,35 +88,12 @@ class SimVehicleNode(Node):
         :raises ConfigError: invalid parameters or scenario.
         """
         super().__init__('sim_vehicle', **kwargs)
-        for name, (default, description, unit, bounds) in PARAMETERS.items():
-            try:
-                self.declare_parameter(name, default,
-                                       node_params.descriptor(name, default, description, unit,
-                                                              bounds))
-            except Exception as exc:  # noqa: B902 - rclpy raises several types here
-                raise ConfigError(f'parameter {name}: {" ".join(str(exc).split())}') from None
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
-        if not p['scenario']:
-            raise ConfigError('parameter scenario is required (a scenario YAML file)')
-        try:
-            self.scenario = load_scenario(p['scenario'])
-        except ScenarioError as exc:
-            raise ConfigError(str(exc)) from None
-        if p['obstacles_frame'] not in ('world', 'body'):
-            raise ConfigError(f"obstacles_frame must be 'world' or 'body', "
-                              f"got {p['obstacles_frame']!r}")
-        if not p['world_frame'].strip('/') or p['world_frame'] == p['base_frame']:
-            raise ConfigError('world_frame and base_frame must be non-empty and differ')
-        self.p = p
+        self.p = p = self._declare_parameters()
+        self.scenario = self._load_scenario(p)
         self.dt_s = float(p['sim_dt'])
         self.rtf = float(p['real_time_factor'])
-        self.world = World(self.scenario)
-        self.sonar = Sonar(self.scenario.sonar, seed=int(p['seed']))
-        v = self.scenario.vehicle
-        self.vehicle = Vehicle(vehicle_params(self.scenario), x_m=v.x, y_m=v.y, yaw_rad=v.yaw)
-        self.vehicle.set_current(self.world.current_at(0.0))
-        self.t_s = 0.0
-        self.k = 0
+        self.sim = SimStepper(self.scenario, dt_s=self.dt_s, seed=int(p['seed']),
+                              watch_collisions=True)
         self.odom_every = max(1, int(round(1.0 / (p['odom_rate_hz'] * self.dt_s))))
         self.current_every = max(1, int(round(1.0 / (p['current_rate_hz'] * self.dt_s))))
         self.second_every = max(1, int(round(1.0 / self.dt_s)))
@@ -176,11 +105,6 @@ class SimVehicleNode(Node):
         self.compute_us: List[float] = []
         self.method_seen: Optional[str] = None
         # bookkeeping
-        self.traj_t: List[float] = []
-        self.traj_x: List[float] = []
-        self.traj_y: List[float] = []
-        self.collided_at: Optional[float] = None
-        self.reached = False
         self.done = False
         self.summary: Optional[Dict[str, Any]] = None
         self.sync_waits = 0
@@ -202,6 +126,42 @@ class SimVehicleNode(Node):
         self.get_logger().info(
             f'sim_vehicle: scenario {self.scenario.name}, {len(self.scenario.obstacles)} '
             f'obstacles, real-time factor {self.rtf:g}, sonar frame {p["obstacles_frame"]}')
+
+    def _declare_parameters(self) -> Dict[str, Any]:
+        """Declare the parameters (descriptors from the table); return their values."""
+        for param in PARAMETERS:
+            try:
+                self.declare_parameter(param.name, param.default, node_params.descriptor(param))
+            except Exception as exc:  # noqa: B902 - rclpy raises several types here
+                raise ConfigError(f'parameter {param.name}: {" ".join(str(exc).split())}'
+                                  ) from None
+        return {name: self.get_parameter(name).value for name in NAMES}
+
+    @staticmethod
+    def _load_scenario(p: Dict[str, Any]) -> Scenario:
+        """Check the start parameters and load the scenario; raise ConfigError."""
+        if not p['scenario']:
+            raise ConfigError('parameter scenario is required (a scenario YAML file)')
+        try:
+            scenario = load_scenario(p['scenario'])
+        except ScenarioError as exc:
+            raise ConfigError(str(exc)) from None
+        if p['obstacles_frame'] not in ('world', 'body'):
+            raise ConfigError(f"obstacles_frame must be 'world' or 'body', "
+                              f"got {p['obstacles_frame']!r}")
+        if not p['world_frame'].strip('/') or p['world_frame'] == p['base_frame']:
+            raise ConfigError('world_frame and base_frame must be non-empty and differ')
+        return scenario
+
+    @property
+    def t_s(self) -> float:
+        """Return the simulated time [s]."""
+        return self.sim.t_s
+
+    @property
+    def k(self) -> int:
+        """Return the number of simulation steps done."""
+        return self.sim.k
 
     def _on_set_parameters(self, parameters: List[Parameter]) -> SetParametersResult:
         """Accept real_time_factor (from the next step on) and use_sim_time; refuse the rest."""
@@ -242,9 +202,9 @@ class SimVehicleNode(Node):
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             values = {kv.key: kv.value for kv in status.values}
-            if 'method' in values and values['method']:
-                self.method_seen = values['method']
-            raw = values.get('compute time per step [us]')
+            if values.get(diagnostics.METHOD):
+                self.method_seen = values[diagnostics.METHOD]
+            raw = values.get(diagnostics.COMPUTE_TIME_US)
             try:
                 value = float(raw) if raw is not None else math.nan
             except ValueError:
@@ -260,63 +220,36 @@ class SimVehicleNode(Node):
 
     def publish_goal(self) -> None:
         """Publish the scenario's goal on goal_pose."""
-        msg = PoseStamped()
-        msg.header.frame_id = self.p['world_frame']
-        msg.header.stamp = time_from_s(self.t_s)
-        msg.pose.position.x, msg.pose.position.y = self.scenario.goal
-        msg.pose.orientation.w = 1.0
-        self.pub_goal.publish(msg)
+        self.pub_goal.publish(messages.goal_msg(self.scenario.goal, self.t_s,
+                                                self.p['world_frame']))
 
     def _publish_odom(self) -> None:
-        st = self.vehicle.state
-        msg = Odometry()
-        msg.header.frame_id = self.p['world_frame']
-        msg.header.stamp = time_from_s(self.t_s)
-        msg.child_frame_id = self.p['base_frame']
-        msg.pose.pose.position.x, msg.pose.pose.position.y = st.x_m, st.y_m
-        msg.pose.pose.orientation.z = math.sin(0.5 * st.yaw_rad)
-        msg.pose.pose.orientation.w = math.cos(0.5 * st.yaw_rad)
-        u, w = st.body_velocity()
-        msg.twist.twist.linear.x, msg.twist.twist.linear.y = u, w
-        msg.twist.twist.angular.z = st.turn_rate_radps
-        self.pub_odom.publish(msg)
+        self.pub_odom.publish(messages.odometry_msg(self.sim.vehicle.state, self.t_s,
+                                                    self.p['world_frame'], self.p['base_frame']))
 
     def _publish_current(self) -> None:
-        cx, cy = self.world.current_at(self.t_s)
-        msg = TwistStamped()
-        msg.header.frame_id = self.p['world_frame']
-        msg.header.stamp = time_from_s(self.t_s)
-        msg.twist.linear.x, msg.twist.linear.y = cx, cy
-        self.pub_current.publish(msg)
+        self.pub_current.publish(messages.current_msg(self.sim.current(), self.t_s,
+                                                      self.p['world_frame']))
 
     def _publish_sonar(self) -> None:
-        st = self.vehicle.state
-        frame = self.p['obstacles_frame']
-        dets = self.sonar.ping(self.t_s, self.world.obstacle_specs_at(self.t_s), st.x_m, st.y_m,
-                               st.yaw_rad, frame=frame)
+        dets = self.sim.ping(self.p['obstacles_frame'])
         frame_ids = {'world': self.p['world_frame'], 'body': self.p['base_frame']}
         self.pub_obstacles.publish(MarkerArray(markers=[
-            _marker(marker_fields(d, frame_ids[d.frame])) for d in dets]))
+            messages.marker_from_fields(marker_fields(d, frame_ids[d.frame])) for d in dets]))
 
     def _publish_truth(self) -> None:
         self.pub_truth.publish(MarkerArray(markers=[
-            _marker(truth_marker_fields(o, self.t_s, self.p['world_frame']))
-            for o in self.world.obstacle_specs_at(self.t_s)]))
+            messages.marker_from_fields(truth_marker_fields(o, self.t_s, self.p['world_frame']))
+            for o in self.sim.obstacles()]))
 
     # -- the simulation step ------------------------------------------------------------------
 
     def _record(self) -> None:
-        st = self.vehicle.state
-        self.traj_t.append(self.t_s)
-        self.traj_x.append(st.x_m)
-        self.traj_y.append(st.y_m)
-        clearance, index = self.world.clearance(self.t_s, st.x_m, st.y_m)
-        if (self.collided_at is None and math.isfinite(clearance)
-                and clearance < self.scenario.vehicle.length / 2.0):
-            self.collided_at = self.t_s
-            oid = self.scenario.obstacles[index].obstacle_id
-            self.get_logger().warn(f'collision with obstacle {oid} at t = {self.t_s:.1f} s '
-                                   f'(clearance {clearance:.2f} m)')
+        collision = self.sim.record()
+        if collision is not None:
+            self.get_logger().warn(f'collision with obstacle {collision.obstacle_id} at t = '
+                                   f'{collision.t_s:.1f} s (clearance '
+                                   f'{collision.clearance_m:.2f} m)')
 
     def publish_all(self) -> None:
         """Publish what is due at the current step (called after each step and at t = 0)."""
@@ -332,7 +265,7 @@ class SimVehicleNode(Node):
             self.publish_goal()
         if self.k % self.second_every == 0:
             self._publish_truth()
-        if self.sonar.due(self.t_s):
+        if self.sim.sonar_due():
             self._publish_sonar()
 
     def step(self) -> None:
@@ -341,19 +274,12 @@ class SimVehicleNode(Node):
             return
         if self.k == 0:
             self._record()
-        course = self.course_rad if self.course_rad is not None else self.vehicle.state.yaw_rad
+        course = self.course_rad if self.course_rad is not None else \
+            self.sim.vehicle.state.yaw_rad
         fresh = self.t_s - self.setpoint_t_s <= float(self.p['setpoint_timeout'])
-        ff = self.turn_rate_radps if fresh else 0.0
-        self.vehicle.step(self.dt_s, course_rad=course, turn_rate_ff_radps=ff,
-                          current_xy=self.world.current_at(self.t_s))
-        self.k += 1
-        self.t_s = self.k * self.dt_s
+        self.sim.advance(course, self.turn_rate_radps if fresh else 0.0)
         self._record()
-        st = self.vehicle.state
-        gx, gy = self.scenario.goal
-        if math.hypot(gx - st.x_m, gy - st.y_m) <= self.scenario.goal_tolerance:
-            self.reached = True
-        if self.reached or self.t_s >= self.scenario.max_time - 1e-9:
+        if self.sim.finished():
             self.finish()
             return
         self.publish_all()
@@ -362,16 +288,13 @@ class SimVehicleNode(Node):
         """Compute the summary row, write it (if ``summary`` is set) and mark the run done."""
         self.publish_clock()
         method = self.method_seen or self.p['method']
-        row = result_row(self.scenario, method, t_s=self.traj_t, x_m=self.traj_x,
-                         y_m=self.traj_y, turn_rate_setpoints_radps=self.turn_rate_log,
-                         reached=self.reached,
-                         time_to_goal_s=self.t_s if self.reached else None,
-                         step_us=self.compute_us)
+        row = self.sim.result_row(method, turn_rate_setpoints_radps=self.turn_rate_log,
+                                  step_us=self.compute_us)
         row['steps'] = len(self.turn_rate_log)
-        wall = time.monotonic() - self.wall_start
-        row['wall_time_s'] = wall
+        row['wall_time_s'] = time.monotonic() - self.wall_start
         row['real_time_factor'] = self.rtf
-        row['collision_time'] = self.collided_at
+        collision = self.sim.collision
+        row['collision_time'] = collision.t_s if collision is not None else None
         row['sync_waits'] = self.sync_waits
         self.summary = row
         self.done = True
@@ -446,7 +369,7 @@ parameters (ROS parameters, --ros-args -p NAME:=VALUE):
 def main(args: Optional[List[str]] = None) -> int:
     """Run sim_vehicle until the end of the scenario; return the exit code."""
     if node_params.wants_help(list(sys.argv if args is None else args)):
-        print(node_params.usage(USAGE, PARAMETERS))
+        print(usage(USAGE, PARAMETERS))
         return 0
     rclpy.init(args=args)
     node: Optional[SimVehicleNode] = None

@@ -5,7 +5,9 @@ Pure Python, no rclpy, no DDS: the loop ``benchmark`` and the tests run. It uses
 ``GuidanceSession`` as ``guidance_node`` (inputs as plain ``push_*`` values, one ``tick`` per
 guidance period at the session's ``rate_hz``) and the same vehicle model as ``sim_vehicle``.
 
-Per simulation step of ``dt_s`` (simulated seconds):
+The vehicle, world, sonar, time, trajectory and end of the run are the ``SimStepper`` of
+``sim_vehicle`` (``deepc_avoidance.sim.stepper``). Per simulation step of ``dt_s`` (simulated
+seconds):
 
 1. odometry of the vehicle state goes to the session (every step);
 2. when the sonar is due, its detections go to the session as ``MarkerUpdate`` values
@@ -26,12 +28,11 @@ import time
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 from deepc_avoidance.adapters import CurrentSample, GoalSample, MarkerUpdate, OdomSample
-from deepc_avoidance.session import GuidanceSession, SessionParams
-from deepc_avoidance.sim.metrics import result_row
+from deepc_avoidance.params import scenario_session_params, SessionParams
+from deepc_avoidance.session import GuidanceSession
 from deepc_avoidance.sim.scenario import Scenario
-from deepc_avoidance.sim.sonar import Sonar, SonarDetection
-from deepc_avoidance.sim.vehicle import Vehicle, VehicleParams
-from deepc_avoidance.sim.world import World
+from deepc_avoidance.sim.sonar import SonarDetection
+from deepc_avoidance.sim.stepper import SimStepper, vehicle_params  # noqa: F401 - re-exported
 from deepc_avoidance.types import GuidanceParams
 
 CURRENT_PERIOD_S = 1.0
@@ -77,15 +78,6 @@ class RunResult:
     detections: int = 0
 
 
-def vehicle_params(scenario: Scenario) -> VehicleParams:
-    """Return the vehicle model parameters of a scenario."""
-    v = scenario.vehicle
-    return VehicleParams(length_m=v.length, cruise_speed_mps=v.cruise_speed,
-                         max_turn_rate_radps=v.max_turn_rate,
-                         turn_time_constant_s=v.turn_time_constant,
-                         heading_gain_per_s=v.heading_gain)
-
-
 def guidance_params(scenario: Scenario, method: str,
                     overrides: Optional[Mapping[str, Any]] = None) -> GuidanceParams:
     """
@@ -96,9 +88,7 @@ def guidance_params(scenario: Scenario, method: str,
     :param overrides: further ``GuidanceParams`` fields by name.
     :raises ValueError: an override names no field of ``GuidanceParams``.
     """
-    v = scenario.vehicle
-    params = GuidanceParams(method=method, vehicle_length_m=v.length,
-                            cruise_speed_mps=v.cruise_speed, max_turn_rate_radps=v.max_turn_rate)
+    params = scenario_session_params(scenario, method).guidance
     if overrides:
         names = {f.name for f in fields(GuidanceParams)}
         unknown = sorted(set(overrides) - names)
@@ -111,10 +101,10 @@ def guidance_params(scenario: Scenario, method: str,
 def session_params(scenario: Scenario, method: str, *, rate_hz: float = 10.0,
                    guidance_overrides: Optional[Mapping[str, Any]] = None,
                    session_overrides: Optional[Mapping[str, Any]] = None) -> SessionParams:
-    """Build the session parameters of a run (goal tolerance, heading gain from the scenario)."""
-    params = SessionParams(guidance=guidance_params(scenario, method, guidance_overrides),
-                           rate_hz=rate_hz, goal_tolerance_m=scenario.goal_tolerance,
-                           heading_gain_per_s=scenario.vehicle.heading_gain)
+    """Build the session parameters of a run (``deepc_avoidance.params.scenario_values``)."""
+    params = scenario_session_params(scenario, method, rate_hz=rate_hz)
+    if guidance_overrides:
+        params = replace(params, guidance=guidance_params(scenario, method, guidance_overrides))
     if session_overrides:
         params = replace(params, **dict(session_overrides))
     return params
@@ -125,6 +115,77 @@ def detection_to_update(det: SonarDetection) -> MarkerUpdate:
     return MarkerUpdate(key=det.key, action=det.action, stamp_s=det.stamp_s, frame=det.frame,
                         x_m=det.x_m, y_m=det.y_m, yaw_rad=det.yaw_rad, a_m=det.a_m,
                         b_m=det.b_m, lifetime_s=det.lifetime_s)
+
+
+class _OfflineLoop:
+    """The guidance side of one offline run: inputs to the session, ticks, held setpoints."""
+
+    def __init__(self, sim: SimStepper, session: GuidanceSession, result: RunResult, *,
+                 rate_hz: float, ground_truth: bool, sonar_frame: str) -> None:
+        self.sim = sim
+        self.session = session
+        self.result = result
+        self.ground_truth = ground_truth
+        self.sonar_frame = sonar_frame
+        self.tick_period = 1.0 / rate_hz
+        self.next_tick = 0.0
+        self.next_current = 0.0
+        self.course = sim.scenario.vehicle.yaw
+        self.turn_rate_ff = 0.0
+
+    def sense(self, t: float, tick_due: bool) -> None:
+        """Send odometry, the current when due and the obstacles (sonar or ground truth)."""
+        st = self.sim.vehicle.state
+        session = self.session
+        session.push_odom(OdomSample(t, st.x_m, st.y_m, st.yaw_rad, st.vx_mps, st.vy_mps), t)
+        if t >= self.next_current - 1e-9:
+            cx, cy = self.sim.current()
+            session.push_current(CurrentSample(t, cx, cy), t)
+            self.next_current += CURRENT_PERIOD_S
+        if self.ground_truth:
+            if tick_due:
+                session.push_markers([MarkerUpdate(f'truth/{o.obstacle_id}', 'add', t, 'world',
+                                                   o.x, o.y, o.yaw, o.a, o.b, 0.0)
+                                      for o in self.sim.obstacles()], t)
+        elif self.sim.sonar_due():
+            dets = self.sim.ping(self.sonar_frame)
+            self.result.detections += sum(d.action == 'add' and d.stamp_s == t for d in dets)
+            if dets:
+                session.push_markers([detection_to_update(d) for d in dets], t)
+
+    def tick(self, t: float) -> None:
+        """Tick the session once (timed) and hold the setpoints it gives."""
+        result = self.result
+        self.next_tick += self.tick_period
+        start = time.perf_counter()
+        tick = self.session.tick(t)
+        result.step_us.append((time.perf_counter() - start) * 1e6)
+        out = tick.output
+        if out is not None:
+            self.course = out.course_rad
+            self.turn_rate_ff = out.turn_rate_radps
+            result.tick_t_s.append(t)
+            result.turn_rate_radps.append(out.turn_rate_radps)
+            result.course_rad.append(out.course_rad)
+            result.sector.append(out.sector)
+            result.inside_zone.append(out.inside_zone)
+            result.goal_in_zone.append(out.goal_in_zone)
+        elif tick.state == 'goal_reached':
+            self.turn_rate_ff = 0.0
+
+    def run(self) -> None:
+        """Step until the goal or the end time."""
+        sim = self.sim
+        while True:
+            t = sim.t_s
+            sim.record()
+            if sim.finished():
+                break
+            tick_due = t >= self.next_tick - 1e-9
+            self.sense(t, tick_due)
+            if tick_due:
+                self.tick(t)
+            sim.advance(self.course, self.turn_rate_ff)
 
 
 def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
@@ -157,77 +218,17 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
                         guidance_overrides=guidance_overrides,
                         session_overrides=session_overrides)
     session = GuidanceSession(sp)
-    world = World(scenario)
-    sonar = Sonar(scenario.sonar, seed=seed)
-    v = scenario.vehicle
-    vehicle = Vehicle(vehicle_params(scenario), x_m=v.x, y_m=v.y, yaw_rad=v.yaw)
-    vehicle.set_current(world.current_at(0.0))
-    end_s = scenario.max_time if max_time_s is None else max_time_s
-    result = RunResult(scenario, method)
+    sim = SimStepper(scenario, dt_s=dt_s, seed=seed, max_time_s=max_time_s)
+    traj = sim.trajectory
+    result = RunResult(scenario, method, t_s=traj.t_s, x_m=traj.x_m, y_m=traj.y_m,
+                       yaw_rad=traj.yaw_rad, r_radps=traj.r_radps)
     gx, gy = scenario.goal
-    tick_period = 1.0 / rate_hz
-    next_tick = 0.0
-    next_current = 0.0
-    course = v.yaw
-    turn_rate_ff = 0.0
-    k = 0
     session.push_goal(GoalSample(0.0, gx, gy), 0.0)
-    while True:
-        t = k * dt_s
-        st = vehicle.state
-        result.t_s.append(t)
-        result.x_m.append(st.x_m)
-        result.y_m.append(st.y_m)
-        result.yaw_rad.append(st.yaw_rad)
-        result.r_radps.append(st.turn_rate_radps)
-        if math.hypot(gx - st.x_m, gy - st.y_m) <= scenario.goal_tolerance:
-            result.reached = True
-            result.time_to_goal_s = t
-            break
-        if t > end_s - 1e-9:
-            break
-        session.push_odom(OdomSample(t, st.x_m, st.y_m, st.yaw_rad, st.vx_mps, st.vy_mps), t)
-        if t >= next_current - 1e-9:
-            cx, cy = world.current_at(t)
-            session.push_current(CurrentSample(t, cx, cy), t)
-            next_current += CURRENT_PERIOD_S
-        tick_due = t >= next_tick - 1e-9
-        if ground_truth:
-            if tick_due:
-                updates = [MarkerUpdate(f'truth/{o.obstacle_id}', 'add', t, 'world', o.x, o.y,
-                                        o.yaw, o.a, o.b, 0.0)
-                           for o in world.obstacle_specs_at(t)]
-                session.push_markers(updates, t)
-        elif sonar.due(t):
-            dets = sonar.ping(t, world.obstacle_specs_at(t), st.x_m, st.y_m, st.yaw_rad,
-                              frame=sonar_frame)
-            result.detections += sum(d.action == 'add' and d.stamp_s == t for d in dets)
-            if dets:
-                session.push_markers([detection_to_update(d) for d in dets], t)
-        if tick_due:
-            next_tick += tick_period
-            start = time.perf_counter()
-            tick = session.tick(t)
-            result.step_us.append((time.perf_counter() - start) * 1e6)
-            out = tick.output
-            if out is not None:
-                course = out.course_rad
-                turn_rate_ff = out.turn_rate_radps
-                result.tick_t_s.append(t)
-                result.turn_rate_radps.append(out.turn_rate_radps)
-                result.course_rad.append(out.course_rad)
-                result.sector.append(out.sector)
-                result.inside_zone.append(out.inside_zone)
-                result.goal_in_zone.append(out.goal_in_zone)
-            elif tick.state == 'goal_reached':
-                turn_rate_ff = 0.0
-        vehicle.step(dt_s, course_rad=course, turn_rate_ff_radps=turn_rate_ff,
-                     current_xy=world.current_at(t))
-        k += 1
+    _OfflineLoop(sim, session, result, rate_hz=rate_hz, ground_truth=ground_truth,
+                 sonar_frame=sonar_frame).run()
+    result.reached = sim.reached
+    result.time_to_goal_s = sim.time_to_goal_s
     result.zones = session.zones
-    result.row = result_row(
-        scenario, method, t_s=result.t_s, x_m=result.x_m, y_m=result.y_m,
-        turn_rate_setpoints_radps=result.turn_rate_radps, reached=result.reached,
-        time_to_goal_s=result.time_to_goal_s, step_us=result.step_us,
-        safety_factor=sp.guidance.safety_factor)
+    result.row = sim.result_row(method, turn_rate_setpoints_radps=result.turn_rate_radps,
+                                step_us=result.step_us, safety_factor=sp.guidance.safety_factor)
     return result
