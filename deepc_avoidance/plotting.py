@@ -18,7 +18,7 @@ Example::
 from __future__ import annotations
 
 import math
-from typing import Mapping, Optional, Sequence, Tuple
+from typing import Any, List, Mapping, Optional, Sequence, Tuple
 
 import matplotlib
 matplotlib.use('Agg')
@@ -55,6 +55,47 @@ def _ellipse(cx: float, cy: float, a: float, b: float, yaw: float, **style) -> E
     return Ellipse((cx, cy), 2.0 * a, 2.0 * b, angle=math.degrees(yaw), **style)
 
 
+Shape = Tuple[float, float, float, float, float, bool, Optional[Tuple[float, float]]]
+"""An obstacle drawn: (cx, cy, a, b, yaw, moving, start position of a mover or None)."""
+
+
+def _obstacle_shapes(paths: Mapping[str, Series], scenario: Any,
+                     obstacles: Sequence[Obstacle], t_end_s: Optional[float]) -> List[Shape]:
+    """Return the obstacles to draw: the scenario's (movers at their end), then ``obstacles``."""
+    longest = 0.0
+    for x, y in paths.values():
+        xs, ys = _finite_pairs(x, y)
+        longest = max(longest, sum(math.hypot(xs[i + 1] - xs[i], ys[i + 1] - ys[i])
+                                   for i in range(len(xs) - 1)))
+    shapes: List[Shape] = []
+    if scenario is not None:
+        speed = scenario.vehicle.cruise_speed
+        t_end = t_end_s if t_end_s is not None else longest / speed
+        for o in scenario.obstacles:
+            moving = o.vx != 0.0 or o.vy != 0.0
+            end = o.at(t_end)
+            shapes.append((end.x, end.y, o.a, o.b, o.yaw, moving, (o.x, o.y)))
+    for o in obstacles:
+        shapes.append((o.x_m, o.y_m, o.a_m, o.b_m, o.yaw_rad, False, None))
+    return shapes
+
+
+def _draw_obstacle(ax: Any, shape: Shape, margin: float) -> None:
+    """Draw one obstacle (a mover with its start and track) and its safety margin."""
+    cx, cy, a, b, yaw, moving, start = shape
+    if moving and start is not None:
+        ax.add_patch(_ellipse(start[0], start[1], a, b, yaw, fill=False, ls='--',
+                              ec='0.45', lw=0.8))
+        ax.plot([start[0], cx], [start[1], cy], color='0.45', lw=0.8, ls=':')
+        ax.annotate('', xy=(cx, cy), xytext=(0.8 * cx + 0.2 * start[0],
+                                             0.8 * cy + 0.2 * start[1]),
+                    arrowprops={'arrowstyle': '->', 'color': '0.35'})
+    ax.add_patch(_ellipse(cx, cy, a, b, yaw, fc='0.55', ec='0.2', lw=0.8, alpha=0.9))
+    if margin > 0.0:
+        ax.add_patch(_ellipse(cx, cy, a + margin, b + margin, yaw, fill=False, ec='tab:red',
+                              ls='--', lw=0.9, alpha=0.7))
+
+
 def plot_paths(out_path: str, paths: Mapping[str, Series], *, scenario=None,
                obstacles: Sequence[Obstacle] = (), zones: Sequence[SafetyZone] = (),
                goal_xy: Optional[Tuple[float, float]] = None,
@@ -84,33 +125,8 @@ def plot_paths(out_path: str, paths: Mapping[str, Series], *, scenario=None,
     margin = safety_margin_m
     if margin is None:
         margin = 2.0 * scenario.vehicle.length if scenario is not None else 0.0
-    longest = 0.0
-    for x, y in paths.values():
-        xs, ys = _finite_pairs(x, y)
-        longest = max(longest, sum(math.hypot(xs[i + 1] - xs[i], ys[i + 1] - ys[i])
-                                   for i in range(len(xs) - 1)))
-    shapes = []       # (cx, cy, a, b, yaw, moving, start)
-    if scenario is not None:
-        speed = scenario.vehicle.cruise_speed
-        t_end = t_end_s if t_end_s is not None else longest / speed
-        for o in scenario.obstacles:
-            moving = o.vx != 0.0 or o.vy != 0.0
-            end = o.at(t_end)
-            shapes.append((end.x, end.y, o.a, o.b, o.yaw, moving, (o.x, o.y)))
-    for o in obstacles:
-        shapes.append((o.x_m, o.y_m, o.a_m, o.b_m, o.yaw_rad, False, None))
-    for cx, cy, a, b, yaw, moving, start in shapes:
-        if moving and start is not None:
-            ax.add_patch(_ellipse(start[0], start[1], a, b, yaw, fill=False, ls='--',
-                                  ec='0.45', lw=0.8))
-            ax.plot([start[0], cx], [start[1], cy], color='0.45', lw=0.8, ls=':')
-            ax.annotate('', xy=(cx, cy), xytext=(0.8 * cx + 0.2 * start[0],
-                                                 0.8 * cy + 0.2 * start[1]),
-                        arrowprops={'arrowstyle': '->', 'color': '0.35'})
-        ax.add_patch(_ellipse(cx, cy, a, b, yaw, fc='0.55', ec='0.2', lw=0.8, alpha=0.9))
-        if margin > 0.0:
-            ax.add_patch(_ellipse(cx, cy, a + margin, b + margin, yaw, fill=False, ec='tab:red',
-                                  ls='--', lw=0.9, alpha=0.7))
+    for shape in _obstacle_shapes(paths, scenario, obstacles, t_end_s):
+        _draw_obstacle(ax, shape, margin)
     for z in zones:
         ax.add_patch(_ellipse(z.cx_m, z.cy_m, z.a_m, z.b_m, z.theta_rad, fill=False,
                               ec='tab:orange', ls=':', lw=1.2))

@@ -32,6 +32,7 @@ else
   BENCH=("$PY" -m deepc_avoidance.cli.benchmark)
 fi
 BENCH+=(--workers "$WORKERS")
+STEP=("$PY" -m deepc_avoidance.evaluation.make_results)   # the report steps (no benchmark run)
 
 # The revision measured is the one at the start (the tree may change while this runs).
 REV=${REV:-$(git describe --always --dirty 2>/dev/null || echo unknown)}
@@ -63,18 +64,7 @@ echo "== paper-like scenario pictures" >&2
   --plot "$OUT/paper_course.png" --no-progress > /dev/null
 
 echo "== symmetric-axis approaches" >&2
-"$PY" - "$TMP/axis" <<'EOF'
-import sys
-import yaml
-base = yaml.safe_load(open('config/scenarios/symmetric_axis.yaml'))
-for off in (0.0, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0):
-    doc = dict(base)
-    doc['name'] = f'axis_offset_{off:g}m'
-    doc['description'] = f'symmetric_axis with the vehicle {off:g} m off the axis'
-    doc['vehicle'] = dict(base['vehicle'], y=off)
-    with open(f'{sys.argv[1]}/axis_{off:05.1f}.yaml', 'w') as f:
-        yaml.safe_dump(doc, f)
-EOF
+"${STEP[@]}" axis-scenarios config/scenarios/symmetric_axis.yaml "$TMP/axis"
 "${BENCH[@]}" --scenario "$TMP"/axis/*.yaml --vehicle-turn-rate 0.5 \
   --json "$OUT/axis.json" --markdown "$OUT/axis.md" > "$TMP/axis.txt"
 
@@ -86,17 +76,8 @@ echo "== perf" >&2
 "${BENCH[@]}" --perf --json "$OUT/perf.json" --markdown "$OUT/perf.md" > "$TMP/perf.txt"
 
 echo "== RESULTS.md and the README's results block" >&2
-"$PY" -c 'import sys
-from deepc_avoidance.cli.benchmark import results_report
-sys.stdout.write(results_report(sys.argv[1], mc_seeds=int(sys.argv[2]), mc_seed0=int(sys.argv[3])))
-' "$OUT" "$MC_SEEDS" "$MC_SEED0" > "$TMP/RESULTS.md"
-
-"$PY" -c 'import sys
-from deepc_avoidance.cli.benchmark import readme_results, splice_readme
-with open("README.md", encoding="utf-8") as f:
-    text = f.read()
-sys.stdout.write(splice_readme(text, readme_results(sys.argv[1])))
-' "$OUT" > "$TMP/README.md"
+"${STEP[@]}" report "$OUT" "$MC_SEEDS" "$MC_SEED0" > "$TMP/RESULTS.md"
+"${STEP[@]}" readme "$OUT" README.md > "$TMP/README.md"
 
 rm -rf docs/results.new
 mv "$OUT" docs/results.new

@@ -4,6 +4,7 @@ import math
 from pathlib import Path
 import shutil
 
+import bag_helpers as H
 from deepc_avoidance import bag as B
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -13,13 +14,13 @@ ODOM = 'nav_msgs/msg/Odometry'
 
 def _inputs(n_odom=20, ns='/auv1'):
     """Return (topic, message, log_time_ns) of a small input recording, in writing order."""
-    out = [(f'{ns}/goal_pose', B.pose_stamped_msg(0, 'map', 300.0, 0.0), 5)]
+    out = [(f'{ns}/goal_pose', H.pose_stamped_msg(0, 'map', 300.0, 0.0), 5)]
     for k in range(n_odom):
         t_ns = k * 100_000_000
-        out.append((f'{ns}/odom', B.odometry_msg(t_ns, 2.0 * 0.1 * k, 1.0, 0.0, 2.0, 0.0),
+        out.append((f'{ns}/odom', H.odometry_msg(t_ns, 2.0 * 0.1 * k, 1.0, 0.0, 2.0, 0.0),
                     t_ns + 1000))
         if k % 5 == 0:
-            out.append((f'{ns}/obstacles', B.marker_array_msg(
+            out.append((f'{ns}/obstacles', H.marker_array_msg(
                 t_ns, 'map', [{'id': 1, 'x': 100.0, 'y': 0.0, 'radius': 10.0}]), t_ns + 2000))
     out.append((f'{ns}/current', B.twist_stamped_msg(0, 'map', 0.0, -0.3), 7))
     return out
@@ -106,7 +107,7 @@ def test_mcap_from_another_tool_is_read_with_the_mcap_decoder(tmp_path):
                                         store.generate_msgdef(ODOM, ros_version=2)[0].encode())
         channel = writer.register_channel('/vehicle/odom', 'cdr', schema)
         for k in range(5):
-            msg = B.odometry_msg(k * 10**8, float(k), 2.0, 0.5)
+            msg = H.odometry_msg(k * 10**8, float(k), 2.0, 0.5)
             data = store.serialize_cdr(msg, ODOM)
             writer.add_message(channel, log_time=k * 10**8, data=data, publish_time=k * 10**8)
         writer.finish()
@@ -222,7 +223,7 @@ def test_odometry_topic_without_messages(tmp_path):
         writer.add_connection('/odom', ODOM, typestore=store)
         goal = writer.add_connection('/goal_pose', 'geometry_msgs/msg/PoseStamped',
                                      typestore=store)
-        msg = B.pose_stamped_msg(0, 'map', 1.0, 2.0)
+        msg = H.pose_stamped_msg(0, 'map', 1.0, 2.0)
         writer.write(goal, 1, store.serialize_cdr(msg, msg.__msgtype__))
     with pytest.raises(B.NoOdometryError, match='/odom has no messages'):
         B.BagReader(tmp_path / 'bag')
@@ -251,7 +252,7 @@ def test_unknown_message_type(tmp_path):
         schema = writer.register_schema(
             goal_type, 'ros2msg', store.generate_msgdef(goal_type, ros_version=2)[0].encode())
         goal = writer.register_channel('/goal_pose', 'cdr', schema)
-        msg = B.pose_stamped_msg(0, 'map', 1.0, 2.0)
+        msg = H.pose_stamped_msg(0, 'map', 1.0, 2.0)
         writer.add_message(goal, log_time=2, data=store.serialize_cdr(msg, goal_type),
                            publish_time=2)
         writer.finish()
@@ -263,7 +264,7 @@ def test_writer_is_atomic_and_never_overwrites(tmp_path):
     target = tmp_path / 'out'
     with pytest.raises(RuntimeError):
         with B.BagWriter(target) as writer:
-            writer.write('/odom', B.odometry_msg(0, 0.0, 0.0, 0.0), 0)
+            writer.write('/odom', H.odometry_msg(0, 0.0, 0.0, 0.0), 0)
             raise RuntimeError('failure half-way')
     assert not target.exists()
     assert list(tmp_path.iterdir()) == []  # no temporary directory left behind

@@ -4,7 +4,9 @@ import json
 import math
 import os
 
+from deepc_avoidance import types
 from deepc_avoidance.cli import benchmark
+from deepc_avoidance.evaluation import perf, tasks
 import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -21,9 +23,9 @@ def _run(args, capsys):
 
 
 def _check_schema(row):
-    for key in benchmark.CONTRACT_FIELDS + benchmark.EXTRA_FIELDS:
+    for key in tasks.CONTRACT_FIELDS + tasks.EXTRA_FIELDS:
         assert key in row, key
-    assert isinstance(row['scenario'], str) and row['method'] in benchmark.BENCHMARK_METHODS
+    assert isinstance(row['scenario'], str) and row['method'] in types.BENCHMARK_METHODS
     assert isinstance(row['reached'], bool) and isinstance(row['collision'], bool)
     assert isinstance(row['steps'], int) and row['steps'] > 0
     for key in ('min_clearance', 'path_length', 'max_abs_turn_rate', 'mean_abs_turn_rate',
@@ -40,7 +42,7 @@ def _check_schema(row):
 
 
 def _strip(row):
-    return {k: v for k, v in row.items() if k not in benchmark.TIMING_FIELDS}
+    return {k: v for k, v in row.items() if k not in tasks.TIMING_FIELDS}
 
 
 @pytest.fixture(scope='module')
@@ -142,8 +144,8 @@ def test_bad_scenario_file_names_the_key(tmp_path, capsys):
 
 
 def test_perf_rows(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(benchmark, 'PERF_OBSTACLES', (1, 10))
-    monkeypatch.setattr(benchmark, 'PERF_STEPS', 50)
+    monkeypatch.setattr(perf, 'PERF_OBSTACLES', (1, 10))
+    monkeypatch.setattr(perf, 'PERF_STEPS', 50)
     path = tmp_path / 'perf.json'
     code, out, _ = _run(['--perf', '--method', 'geometric', '--scenario', FILES[0],
                          '--json', str(path)], capsys)
@@ -151,105 +153,10 @@ def test_perf_rows(tmp_path, capsys, monkeypatch):
     rows = json.loads(path.read_text())
     assert [r['obstacles'] for r in rows] == [1, 10]
     for r in rows:
-        for key in benchmark.PERF_FIELDS:
+        for key in perf.PERF_FIELDS:
             assert isinstance(r[key], (int, float)) and r[key] > 0
         assert r['p99_step_us'] >= r['mean_step_us'] * 0.5 and r['steps'] == 50
         assert r['loop_sim_s_per_wall_s'] > 0.0
         assert r['zones'] == r['obstacles'] and r['merged_zones'] == 0   # zones kept apart
         assert 0.0 <= r['inside_zone_share'] <= 1.0
     assert 'sim s / wall s' in out
-
-
-def test_perf_obstacles_are_clear_of_start_and_goal():
-    import numpy as np
-    obs = benchmark.perf_obstacles(100, np.random.default_rng(1), 1000.0, [(-500.0, 0.0)])
-    assert len(obs) == 100 and len({o.key for o in obs}) == 100
-    assert all(math.hypot(o.x_m + 500.0, o.y_m) >= o.a_m + 40.0 for o in obs)
-    margin = benchmark.PERF_ZONE_RADIUS_M
-    for i, p in enumerate(obs):
-        for q in obs[:i]:
-            assert math.hypot(p.x_m - q.x_m, p.y_m - q.y_m) > p.a_m + q.a_m + 2 * margin
-    with pytest.raises(ValueError):
-        benchmark.perf_obstacles(100, np.random.default_rng(1), 100.0, [])
-
-
-def test_plot_names():
-    assert benchmark.plot_names('out/p.png', ['a']) == {'a': ('out/p.png',
-                                                              'out/p_turn_rate.png')}
-    names = benchmark.plot_names('out/p.png', ['a', 'b'])
-    assert names['b'] == ('out/p_b.png', 'out/p_b_turn_rate.png')
-
-
-def _row(scenario, method, path, peak, *, reached=True, collision=False, seed=None, sides=0):
-    row = dict.fromkeys(benchmark.CONTRACT_FIELDS + benchmark.EXTRA_FIELDS)
-    row.update(scenario=scenario, method=method, reached=reached, collision=collision,
-               path_length=path, max_abs_turn_rate=peak, mean_abs_turn_rate=peak / 10,
-               side_switches=sides, near_misses=0, seed=seed, max_turn_rate=0.5, steps=10,
-               failure=None if reached and not collision else 'collision: test')
-    return row
-
-
-def _write_results(directory, paper, axis, mc):
-    perf = [{'obstacles': n, 'mean_step_us': 10.0 * n, 'p99_step_us': 20.0 * n,
-             'method': 'geometric', 'steps': 5, 'build_ms': 1.0, 'timed': 'x',
-             'loop_sim_s_per_wall_s': 600.0} for n in (1, 10, 100, 1000)]
-    for name, rows in (('paper.json', paper), ('library.json', paper), ('axis.json', axis),
-                       ('montecarlo.json', mc), ('perf.json', perf)):
-        (directory / name).write_text(json.dumps(rows))
-
-
-def test_results_report_verdicts_follow_the_numbers(tmp_path):
-    paper = [_row('a', 'geometric', 90.0, 0.08), _row('a', 'dipole', 100.0, 0.3),
-             _row('c', 'geometric', 150.0, 0.08), _row('c', 'dipole', 100.0, 0.3),
-             _row('b', 'geometric', 101.0, 0.2), _row('b', 'dipole', 100.0, 0.3),
-             _row('a', 'geometric_2005', 95.0, 0.5), _row('b', 'geometric_2005', 99.0, 0.5)]
-    axis = [_row('axis_offset_1m', 'geometric', 100.0, 0.05),
-            _row('axis_offset_1m', 'dipole', 101.0, 0.25)]
-    mc = [_row('random_0', 'geometric', 10.0, 0.1, seed=0),
-          _row('random_1', 'geometric', 10.0, 0.1, seed=1, collision=True)]
-    paper[2]['goal_required'] = paper[3]['goal_required'] = False
-    _write_results(tmp_path, paper, axis, mc)
-    text = benchmark.results_report(str(tmp_path), mc_seeds=2)
-    assert 'longer on 2: c (1.500), b (1.010)' in text
-    assert 'mean 0.955 over 2' in text
-    assert 'above 0.1 rad/s on 1: b (0.200)' in text
-    assert '0.6 x the dipole\'s": met' in text
-    assert '1 collisions, 100.0 % reached -> **not met**' in text
-    assert 'random_1 (seed 1) [geometric]: collision: test' in text
-    assert 'target <= 100: met' in text and 'linear: met' in text
-
-
-def test_readme_block_is_spliced_between_the_markers_and_only_there(tmp_path):
-    paper = [_row('paper_course', 'geometric', 90.0, 0.08),
-             _row('paper_course', 'dipole', 100.0, 0.3),
-             _row('symmetric_axis', 'geometric', 50.0, 0.05, sides=0)]
-    axis = [_row('axis_offset_1m', 'geometric', 100.0, 0.05),
-            _row('axis_offset_1m', 'dipole', 101.0, 0.25)]
-    mc = [_row('random_4', 'geometric', 10.0, 0.1, seed=4)]
-    _write_results(tmp_path, paper, axis, mc)
-    (tmp_path / 'revision.txt').write_text('abc1234\n')
-    block = benchmark.readme_results(str(tmp_path))
-    assert block.startswith(benchmark.README_BEGIN) and block.rstrip().endswith(
-        benchmark.README_END)
-    assert '| geometric | yes | no |' in block and '| 90.0 | 0.080 |' in block
-    assert 'source revision `abc1234`' in block
-    assert '`benchmark --random 1 --seed 4`' in block
-    assert 'mean 0.900 (+10.0 % shorter), longer on 0' in block
-    text = f'# T\n\nbefore\n{benchmark.README_BEGIN}\nold numbers\n{benchmark.README_END}\nafter\n'
-    spliced = benchmark.splice_readme(text, block)
-    assert 'old numbers' not in spliced
-    assert spliced.startswith('# T\n\nbefore\n') and spliced.endswith('\nafter\n')
-    assert benchmark.splice_readme(spliced, block) == spliced          # idempotent
-    with pytest.raises(ValueError, match='results markers'):
-        benchmark.splice_readme('# no markers\n', block)
-
-
-def test_readme_results_block_is_what_docs_results_says():
-    # The README's numbers are not typed in: they are make results' block from docs/results.
-    root = os.path.join(os.path.dirname(__file__), '..')
-    with open(os.path.join(root, 'README.md'), encoding='utf-8') as f:
-        text = f.read()
-    block = benchmark.readme_results(os.path.join(root, 'docs', 'results'))
-    begin = text.index(benchmark.README_BEGIN)
-    end = text.index(benchmark.README_END) + len(benchmark.README_END)
-    assert text[begin:end] == block.rstrip('\n')

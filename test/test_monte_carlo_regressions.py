@@ -25,7 +25,7 @@ def test_noisy_sonar_rock_does_not_grow_its_zone_over_the_vehicle():
     # the vehicle passing on the boundary, and r reached 0.29 rad/s. With the better of the
     # 5 s and 16 s fits the zone stays put: the vehicle comes within 1.6 m of the 11.6 m
     # margin at most (measured 11.6 m clearance) and r stays within the design rate.
-    from deepc_avoidance.cli.benchmark import with_turn_rate
+    from deepc_avoidance.evaluation.tasks import with_turn_rate
     from deepc_avoidance.sim.scenario import load_scenario
     import math
     import os

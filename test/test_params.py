@@ -1,6 +1,7 @@
 """The parameter tables (deepc_avoidance.params): defaults, targets, rules, scenario mapping."""
 
 from dataclasses import fields, replace
+import math
 from pathlib import Path
 
 from deepc_avoidance import params as P
@@ -91,3 +92,14 @@ def test_problems_adds_the_curvature_rule_that_validate_params_lacks():
     g = replace(GuidanceParams(), cruise_speed_mps=20.0, design_turn_rate_radps=0.01)
     validate_params(g)
     assert any('exceeds' in p for p in P.SessionParams(guidance=g).problems())
+
+
+def test_problems_of_single_values_and_of_the_method():
+    assert P.SessionParams(guidance=GuidanceParams(method='apf')).problems(('geometric',))
+    assert P.SessionParams(guidance=GuidanceParams(cruise_speed_mps=50.0,
+                                                   design_turn_rate_radps=0.01)).problems()
+    assert P.SessionParams(goal_tolerance_m=math.nan).problems()
+    assert P.SessionParams(guidance=GuidanceParams(polygon_vertices=6)).problems()
+    assert P.SessionParams(world_frame='map', base_frame='/map').problems() == [
+        "world_frame and base_frame must differ (both 'map')"]
+    assert P.SessionParams().problems() == []

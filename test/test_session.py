@@ -257,12 +257,6 @@ def test_parameter_updates_take_effect_on_the_next_step_and_bad_ones_are_refused
     with pytest.raises(ValueError, match='must differ'):
         s.set_params(SessionParams(world_frame='map', base_frame='map'))
     assert s.params.guidance.safety_factor == 4.0                    # old value kept
-    assert SessionParams(guidance=GuidanceParams(method='apf')).problems(('geometric',))
-    assert SessionParams(guidance=GuidanceParams(cruise_speed_mps=50.0,
-                                                 design_turn_rate_radps=0.01)).problems()
-    assert SessionParams(goal_tolerance_m=math.nan).problems()
-    assert SessionParams(guidance=GuidanceParams(polygon_vertices=6)).problems()
-    assert SessionParams().problems() == []
 
 
 def test_cmd_vel_turn_rate_is_heading_feedback_plus_feed_forward_clamped():

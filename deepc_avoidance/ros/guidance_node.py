@@ -20,7 +20,6 @@ from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
@@ -28,7 +27,7 @@ from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 from . import messages, node_params
-from ..params import GUIDANCE_NODE, session_params, usage
+from ..params import GUIDANCE_NODE, session_params
 from ..session import GuidanceSession
 from ..text import one_line
 from ..types import GuidanceParams, METHODS
@@ -38,12 +37,11 @@ PARAMETERS = GUIDANCE_NODE
 
 NAMES = tuple(p.name for p in PARAMETERS)
 
+ConfigError = node_params.ConfigError
+"""A parameter set the node cannot start with (one-line message)."""
+
 ZONES_REDRAW_S = 5.0
 """Unchanged zones are redrawn this often, for RViz/Foxglove instances that join late [s]."""
-
-
-class ConfigError(Exception):
-    """A parameter set the node cannot start with (one-line message)."""
 
 
 class GuidanceNode(Node):
@@ -56,13 +54,8 @@ class GuidanceNode(Node):
         :raises ConfigError: when the start parameters are invalid.
         """
         super().__init__('guidance_node', **kwargs)
-        for param in PARAMETERS:
-            try:
-                self.declare_parameter(param.name, param.default, node_params.descriptor(param))
-            except (InvalidParameterTypeException, InvalidParameterValueException,
-                    ParameterException) as exc:
-                raise ConfigError(f'parameter {param.name}: {_one_line(exc)}') from None
-        values = self._values()
+        values = node_params.declare(self, PARAMETERS, errors=(
+            InvalidParameterTypeException, InvalidParameterValueException, ParameterException))
         params = session_params(values)
         problems = params.problems(METHODS)
         if problems:
@@ -304,27 +297,14 @@ parameters (ROS parameters, --ros-args -p NAME:=VALUE):
 """
 
 
+def _spin(node: GuidanceNode) -> int:
+    rclpy.spin(node)
+    return 0
+
+
 def main(args: Optional[List[str]] = None) -> int:
     """Run guidance_node until shutdown; return the exit code."""
-    if node_params.wants_help(list(sys.argv if args is None else args)):
-        print(usage(USAGE, PARAMETERS))
-        return 0
-    rclpy.init(args=args)
-    node: Optional[GuidanceNode] = None
-    code = 0
-    try:
-        node = GuidanceNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as exc:
-        print(f'guidance_node: {exc}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return node_params.node_main('guidance_node', USAGE, PARAMETERS, args, GuidanceNode, _spin)
 
 
 if __name__ == '__main__':

@@ -301,11 +301,16 @@ def marker_from_fields(fields: Mapping[str, Any]) -> Marker:
     return m
 
 
+def _stamped(msg: Any, t_s: float, frame_id: str) -> Any:
+    """Set the header of ``msg`` (stamp ``t_s``, ``frame_id``); return it."""
+    msg.header.frame_id = frame_id
+    msg.header.stamp = time_from_s(t_s)
+    return msg
+
+
 def odometry_msg(state: Any, t_s: float, world_frame: str, base_frame: str) -> Odometry:
     """Return the Odometry of a vehicle state: pose in the world frame, twist in the body frame."""
-    msg = Odometry()
-    msg.header.frame_id = world_frame
-    msg.header.stamp = time_from_s(t_s)
+    msg = _stamped(Odometry(), t_s, world_frame)
     msg.child_frame_id = base_frame
     msg.pose.pose.position.x, msg.pose.pose.position.y = state.x_m, state.y_m
     msg.pose.pose.orientation.z = math.sin(0.5 * state.yaw_rad)
@@ -318,18 +323,14 @@ def odometry_msg(state: Any, t_s: float, world_frame: str, base_frame: str) -> O
 
 def current_msg(current_xy: Tuple[float, float], t_s: float, world_frame: str) -> TwistStamped:
     """Return the sea current as a TwistStamped in the world frame [m/s]."""
-    msg = TwistStamped()
-    msg.header.frame_id = world_frame
-    msg.header.stamp = time_from_s(t_s)
+    msg = _stamped(TwistStamped(), t_s, world_frame)
     msg.twist.linear.x, msg.twist.linear.y = current_xy
     return msg
 
 
 def goal_msg(goal_xy: Tuple[float, float], t_s: float, world_frame: str) -> PoseStamped:
     """Return the goal as a PoseStamped in the world frame."""
-    msg = PoseStamped()
-    msg.header.frame_id = world_frame
-    msg.header.stamp = time_from_s(t_s)
+    msg = _stamped(PoseStamped(), t_s, world_frame)
     msg.pose.position.x, msg.pose.position.y = goal_xy
     msg.pose.orientation.w = 1.0
     return msg

@@ -45,7 +45,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 import rclpy
-from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -58,7 +58,7 @@ from . import messages, node_params
 from .messages import time_from_s
 from .. import diagnostics
 from ..atomic import write_json_atomic
-from ..params import SIM_VEHICLE, usage
+from ..params import SIM_VEHICLE
 from ..sim.metrics import format_row
 from ..sim.scenario import load_scenario, Scenario, ScenarioError
 from ..sim.sonar import marker_fields, truth_marker_fields
@@ -67,15 +67,13 @@ from ..sim.stepper import SimStepper
 PARAMETERS = SIM_VEHICLE
 """The node's parameters (``deepc_avoidance.params.SIM_VEHICLE``)."""
 
-NAMES = tuple(p.name for p in PARAMETERS)
-
 
 SYNC_WAIT_WALL_S = 2.0
 """Longest wall-time wait for a lagging guidance before running on without it [s]."""
 
 
-class ConfigError(Exception):
-    """Invalid start parameters or scenario (one-line message)."""
+ConfigError = node_params.ConfigError
+"""Invalid start parameters or scenario (one-line message)."""
 
 
 class SimVehicleNode(Node):
@@ -88,7 +86,7 @@ class SimVehicleNode(Node):
         :raises ConfigError: invalid parameters or scenario.
         """
         super().__init__('sim_vehicle', **kwargs)
-        self.p = p = self._declare_parameters()
+        self.p = p = node_params.declare(self, PARAMETERS)
         self.scenario = self._load_scenario(p)
         self.dt_s = float(p['sim_dt'])
         self.rtf = float(p['real_time_factor'])
@@ -126,16 +124,6 @@ class SimVehicleNode(Node):
         self.get_logger().info(
             f'sim_vehicle: scenario {self.scenario.name}, {len(self.scenario.obstacles)} '
             f'obstacles, real-time factor {self.rtf:g}, sonar frame {p["obstacles_frame"]}')
-
-    def _declare_parameters(self) -> Dict[str, Any]:
-        """Declare the parameters (descriptors from the table); return their values."""
-        for param in PARAMETERS:
-            try:
-                self.declare_parameter(param.name, param.default, node_params.descriptor(param))
-            except Exception as exc:  # noqa: B902 - rclpy raises several types here
-                raise ConfigError(f'parameter {param.name}: {" ".join(str(exc).split())}'
-                                  ) from None
-        return {name: self.get_parameter(name).value for name in NAMES}
 
     @staticmethod
     def _load_scenario(p: Dict[str, Any]) -> Scenario:
@@ -366,34 +354,21 @@ parameters (ROS parameters, --ros-args -p NAME:=VALUE):
 """
 
 
+def _spin(node: SimVehicleNode) -> int:
+    executor = EventsExecutor()
+    executor.add_node(node)
+    run(node, executor)
+    return 0 if node.done else 1          # 1: interrupted before the end of the run
+
+
+FAILURES = ((OSError, 2, lambda exc: f'cannot write the summary: {exc}'),)
+"""Exceptions -> exit status and the line printed after ``sim_vehicle: ``."""
+
+
 def main(args: Optional[List[str]] = None) -> int:
     """Run sim_vehicle until the end of the scenario; return the exit code."""
-    if node_params.wants_help(list(sys.argv if args is None else args)):
-        print(usage(USAGE, PARAMETERS))
-        return 0
-    rclpy.init(args=args)
-    node: Optional[SimVehicleNode] = None
-    code = 0
-    try:
-        node = SimVehicleNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        run(node, executor)
-        if not node.done:
-            code = 1          # interrupted before the end of the run
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 1
-    except ConfigError as exc:
-        print(f'sim_vehicle: {exc}', file=sys.stderr)
-        code = 2
-    except OSError as exc:
-        print(f'sim_vehicle: cannot write the summary: {exc}', file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return node_params.node_main('sim_vehicle', USAGE, PARAMETERS, args, SimVehicleNode, _spin,
+                                 interrupted=1, failures=FAILURES)
 
 
 if __name__ == '__main__':
