@@ -82,6 +82,51 @@ def _from_shape(centre: np.ndarray, shape: np.ndarray) -> Ellipse:
     return Ellipse(float(centre[0]), float(centre[1]), a, b, theta)
 
 
+def _khachiyan(q: np.ndarray, u: np.ndarray, d: int, tol: float, max_iter: int) -> np.ndarray:
+    """Khachiyan's iteration with away steps from the weights ``u`` of the lifted points ``q``."""
+    x_inv = np.linalg.inv((q * u) @ q.T)
+    m = np.einsum('in,ij,jn->n', q, x_inv, q)
+    for _ in range(max_iter):
+        j = int(np.argmax(m))
+        m_max = m[j]
+        # Away step on the support point with the smallest M, when it is the better step.
+        support = np.flatnonzero(u > 0.0)
+        k = int(support[np.argmin(m[support])])
+        m_min = m[k]
+        if m_max <= (1.0 + tol) * (d + 1):
+            break
+        if (d + 1) - m_min > m_max - (d + 1) and u[k] < 1.0:
+            beta = -min((d + 1 - m_min) / ((d + 1) * (m_min - 1.0)) if m_min > 1.0 else 1.0,
+                        u[k] / (1.0 - u[k]))
+            i = k
+        else:
+            beta = (m_max - d - 1) / ((d + 1) * (m_max - 1.0))
+            i = j
+        # u <- (1 - beta) u + beta e_i; Sherman-Morrison update of X^-1 and of all M.
+        u *= (1.0 - beta)
+        u[i] += beta
+        u = np.maximum(u, 0.0)
+        xq = x_inv @ q[:, i]
+        cross_m = q.T @ xq                                   # q_l^T X^-1 q_i
+        denom = (1.0 - beta) + beta * m[i]
+        x_inv = (x_inv - beta * np.outer(xq, xq) / denom) / (1.0 - beta)
+        m = (m - beta * cross_m * cross_m / denom) / (1.0 - beta)
+    return u
+
+
+def _scaled_ellipse(pts: np.ndarray, hull: np.ndarray, u: np.ndarray, d: int) -> Ellipse:
+    """Return the ellipse of the weights ``u``, scaled so every point is strictly inside."""
+    centre = hull.T @ u
+    cov = (hull.T * u) @ hull - np.outer(centre, centre)
+    shape = np.linalg.inv(cov) / d
+    # Scale so every point (hull and interior) is strictly inside.
+    t = pts - centre
+    mahal = np.einsum('ni,ij,nj->n', t, shape, t)
+    scale = float(np.max(mahal)) * (1.0 + 1e-9) ** 2
+    shape = shape / max(scale, 1e-300)
+    return _from_shape(centre, shape)
+
+
 def min_enclosing_ellipse(points: np.ndarray, tol: float = 1e-2, max_iter: int = 2000,
                           u0: Optional[np.ndarray] = None):
     """Compute the (near-)smallest ellipse strictly containing all points.
@@ -111,42 +156,8 @@ def min_enclosing_ellipse(points: np.ndarray, tol: float = 1e-2, max_iter: int =
         u = np.array(u0, float)
     else:
         u = _kumar_yildirim_start(hull)
-    x_inv = np.linalg.inv((q * u) @ q.T)
-    m = np.einsum('in,ij,jn->n', q, x_inv, q)
-    for _ in range(max_iter):
-        j = int(np.argmax(m))
-        m_max = m[j]
-        # Away step on the support point with the smallest M, when it is the better step.
-        support = np.flatnonzero(u > 0.0)
-        k = int(support[np.argmin(m[support])])
-        m_min = m[k]
-        if m_max <= (1.0 + tol) * (d + 1):
-            break
-        if (d + 1) - m_min > m_max - (d + 1) and u[k] < 1.0:
-            beta = -min((d + 1 - m_min) / ((d + 1) * (m_min - 1.0)) if m_min > 1.0 else 1.0,
-                        u[k] / (1.0 - u[k]))
-            i = k
-        else:
-            beta = (m_max - d - 1) / ((d + 1) * (m_max - 1.0))
-            i = j
-        # u <- (1 - beta) u + beta e_i; Sherman-Morrison update of X^-1 and of all M.
-        u *= (1.0 - beta)
-        u[i] += beta
-        u = np.maximum(u, 0.0)
-        xq = x_inv @ q[:, i]
-        cross_m = q.T @ xq                                   # q_l^T X^-1 q_i
-        denom = (1.0 - beta) + beta * m[i]
-        x_inv = (x_inv - beta * np.outer(xq, xq) / denom) / (1.0 - beta)
-        m = (m - beta * cross_m * cross_m / denom) / (1.0 - beta)
-    centre = hull.T @ u
-    cov = (hull.T * u) @ hull - np.outer(centre, centre)
-    shape = np.linalg.inv(cov) / d
-    # Scale so every point (hull and interior) is strictly inside.
-    t = pts - centre
-    mahal = np.einsum('ni,ij,nj->n', t, shape, t)
-    scale = float(np.max(mahal)) * (1.0 + 1e-9) ** 2
-    shape = shape / max(scale, 1e-300)
-    return _from_shape(centre, shape), u, hull
+    u = _khachiyan(q, u, d, tol, max_iter)
+    return _scaled_ellipse(pts, hull, u, d), u, hull
 
 
 def _kumar_yildirim_start(hull: np.ndarray) -> np.ndarray:

@@ -44,6 +44,50 @@ MIN_INNER_RING_FRACTION = 0.2
 """The inner ring of ``geometric`` never reaches further in than 20 % of the zone radius."""
 
 
+def _ring_alpha(method: str, rho: np.ndarray, width_t: np.ndarray) -> np.ndarray:
+    """Eq. (5): the blending weight of the outside field, ring outside (2005) or inside."""
+    if method == 'geometric_2005':
+        with np.errstate(divide='ignore', invalid='ignore'):
+            alpha = np.where(width_t > 1e-12, np.clip((rho - 1.0) / width_t, 0.0, 1.0),
+                             (rho >= 1.0).astype(float))                      # eq. (5)
+        return np.where(rho < 1.0, 0.0, alpha)
+    if method == 'geometric':
+        r_in = np.maximum(1.0 - width_t, MIN_INNER_RING_FRACTION)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            return np.where(r_in < 1.0 - 1e-12,
+                            np.clip((rho - r_in) / (1.0 - r_in), 0.0, 1.0),    # eq. (5), inside
+                            (rho >= 1.0).astype(float))
+    raise ValueError(f'unknown method {method!r}')
+
+
+def _ring_alpha_point(method: str, rho: float, width_t: float) -> float:
+    """``_ring_alpha`` for one point (scalar arithmetic)."""
+    if method == 'geometric_2005':
+        if rho < 1.0:
+            return 0.0
+        if width_t > 1e-12:
+            return min(max((rho - 1.0) / width_t, 0.0), 1.0)    # eq. (5)
+        return 1.0
+    if method == 'geometric':
+        r_in = max(1.0 - width_t, MIN_INNER_RING_FRACTION)
+        if r_in < 1.0 - 1e-12:
+            return min(max((rho - r_in) / (1.0 - r_in), 0.0), 1.0)  # eq. (5), inside
+        return 1.0 if rho >= 1.0 else 0.0
+    raise ValueError(f'unknown method {method!r}')
+
+
+def _blocked_point(ux: float, uy: float, vx: float, vy: float, rho: float) -> bool:
+    """Tell whether the unit circle blocks the view from u to the goal v (display space)."""
+    dx, dy = vx - ux, vy - uy
+    if math.hypot(vx, vy) < 1.0:
+        return True
+    if rho > 1.0:
+        t = min(max(-(ux * dx + uy * dy) / max(dx * dx + dy * dy, EPS), 0.0), 1.0)
+        cl_x, cl_y = ux + t * dx, uy + t * dy
+        return cl_x * cl_x + cl_y * cl_y < 1.0
+    return dx * ux + dy * uy < 0.0
+
+
 def zone_field(method: str, points: np.ndarray, goal: np.ndarray, za: ZoneArrays,
                idx: np.ndarray, circulation: np.ndarray, ring_width_m: float,
                inside_dir: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
@@ -91,20 +135,7 @@ def zone_field(method: str, points: np.ndarray, goal: np.ndarray, za: ZoneArrays
 
     g_out = np.where(blocked[:, None], eq.tangent_gradient(pt, circulation),   # eq. (3)
                      eq.goal_gradient(pt, gt))                                 # eq. (4)
-    width_t = ring_width_m / b                     # ring width in display-space units
-    if method == 'geometric_2005':
-        with np.errstate(divide='ignore', invalid='ignore'):
-            alpha = np.where(width_t > 1e-12, np.clip((rho - 1.0) / width_t, 0.0, 1.0),
-                             (rho >= 1.0).astype(float))                      # eq. (5)
-        alpha = np.where(rho < 1.0, 0.0, alpha)
-    elif method == 'geometric':
-        r_in = np.maximum(1.0 - width_t, MIN_INNER_RING_FRACTION)
-        with np.errstate(divide='ignore', invalid='ignore'):
-            alpha = np.where(r_in < 1.0 - 1e-12,
-                             np.clip((rho - r_in) / (1.0 - r_in), 0.0, 1.0),    # eq. (5), inside
-                             (rho >= 1.0).astype(float))
-    else:
-        raise ValueError(f'unknown method {method!r}')
+    alpha = _ring_alpha(method, rho, ring_width_m / b)   # ring width in display-space units
     g_t = eq.blend(alpha, g_out, radial)
     return eq.from_display_space(g_t, th, a, b), sector
 
@@ -146,14 +177,7 @@ def zone_field_point(method: str, px: float, py: float, gx: float, gy: float, cx
     vy = (-sin_t * tx + cos_t * ty) / b
     rho = math.hypot(ux, uy)
     dx, dy = vx - ux, vy - uy
-    if math.hypot(vx, vy) < 1.0:
-        blocked = True
-    elif rho > 1.0:
-        t = min(max(-(ux * dx + uy * dy) / max(dx * dx + dy * dy, EPS), 0.0), 1.0)
-        cl_x, cl_y = ux + t * dx, uy + t * dy
-        blocked = cl_x * cl_x + cl_y * cl_y < 1.0
-    else:
-        blocked = dx * ux + dy * uy < 0.0
+    blocked = _blocked_point(ux, uy, vx, vy, rho)
     sector = 3 if rho < 1.0 else (1 if blocked else 2)
 
     if method == 'dipole':
@@ -185,22 +209,7 @@ def zone_field_point(method: str, px: float, py: float, gx: float, gy: float, cx
         ox, oy = cb * cx_ - sb * cy_, sb * cx_ + cb * cy_
     else:                                                          # eq. (4)
         ox, oy = _unit2(dx, dy)
-    width_t = ring_width_m / b
-    if method == 'geometric_2005':
-        if rho < 1.0:
-            alpha = 0.0
-        elif width_t > 1e-12:
-            alpha = min(max((rho - 1.0) / width_t, 0.0), 1.0)    # eq. (5)
-        else:
-            alpha = 1.0
-    elif method == 'geometric':
-        r_in = max(1.0 - width_t, MIN_INNER_RING_FRACTION)
-        if r_in < 1.0 - 1e-12:
-            alpha = min(max((rho - r_in) / (1.0 - r_in), 0.0), 1.0)  # eq. (5), inside
-        else:
-            alpha = 1.0 if rho >= 1.0 else 0.0
-    else:
-        raise ValueError(f'unknown method {method!r}')
+    alpha = _ring_alpha_point(method, rho, ring_width_m / b)
     wx = alpha * ox + (1.0 - alpha) * rx
     wy = alpha * oy + (1.0 - alpha) * ry
     n = math.hypot(wx, wy)
