@@ -5,9 +5,15 @@ The package keeps only the builders the replay writes (``deepc_avoidance.bag.mes
 """
 
 import math
+from pathlib import Path
+import shutil
 from typing import Any, Mapping, Sequence
 
+from deepc_avoidance import bag as B
 from deepc_avoidance.bag import header_msg, new_message
+from rosbags.rosbag2 import Writer
+
+ODOM = 'nav_msgs/msg/Odometry'
 
 
 def _quaternion_yaw(yaw_rad: float) -> Any:
@@ -78,3 +84,50 @@ def marker_array_msg(stamp_ns: int, frame_id: str, obstacles: Sequence[Mapping[s
             lifetime=new_message('builtin_interfaces/msg/Duration', sec=dur[0],
                                  nanosec=dur[1])))
     return new_message('visualization_msgs/msg/MarkerArray', markers=markers)
+
+
+def input_records(n_odom=20, ns='/auv1'):
+    """Return (topic, message, log_time_ns) of a small input recording, in writing order."""
+    out = [(f'{ns}/goal_pose', pose_stamped_msg(0, 'map', 300.0, 0.0), 5)]
+    for k in range(n_odom):
+        t_ns = k * 100_000_000
+        out.append((f'{ns}/odom', odometry_msg(t_ns, 2.0 * 0.1 * k, 1.0, 0.0, 2.0, 0.0),
+                    t_ns + 1000))
+        if k % 5 == 0:
+            out.append((f'{ns}/obstacles', marker_array_msg(
+                t_ns, 'map', [{'id': 1, 'x': 100.0, 'y': 0.0, 'radius': 10.0}]), t_ns + 2000))
+    out.append((f'{ns}/current', B.twist_stamped_msg(0, 'map', 0.0, -0.3), 7))
+    return out
+
+
+def write_mcap_dir(path, records):
+    """Write records (topic, message, log time) with BagWriter; return the path."""
+    with B.BagWriter(path) as writer:
+        for topic, msg, t_ns in records:
+            writer.write(topic, msg, t_ns)
+    return path
+
+
+def write_rosbags(path, records, storage):
+    """Write records with the rosbags Writer in ``storage``; return the path."""
+    store = B.jazzy_typestore()
+    conns = {}
+    with Writer(path, version=9, storage_plugin=storage) as writer:
+        for topic, msg, t_ns in records:
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, msg.__msgtype__, typestore=store)
+            writer.write(conns[topic], t_ns, store.serialize_cdr(msg, msg.__msgtype__))
+    return path
+
+
+def bare_mcap(bag_dir, dest):
+    """Copy the MCAP file of a bag directory to ``dest``; return it."""
+    (src,) = list(Path(bag_dir).glob('*.mcap'))
+    shutil.copy(src, dest)
+    return dest
+
+
+def read_all(path, **kwargs):
+    """Return (roles -> topics, all messages) of a bag."""
+    with B.BagReader(path, **kwargs) as reader:
+        return reader.topics, list(reader.messages())
