@@ -6,6 +6,9 @@ import math
 
 from deepc_avoidance.types import BENCHMARK_METHODS, GuidanceParams
 
+MAX_CURVATURE_RADIUS_M = 1000.0
+"""Largest accepted cruise_speed / turn rate, the radius the zones are shaped to [m]."""
+
 
 def validate_params(params: GuidanceParams) -> None:
     """Raise ValueError naming the first invalid field of ``params``."""
@@ -27,3 +30,8 @@ def validate_params(params: GuidanceParams) -> None:
     if params.polygon_vertices < 4 or params.polygon_vertices % 4:
         raise ValueError('polygon_vertices must be a multiple of 4 and >= 4, '
                          f'got {params.polygon_vertices}')
+    if params.min_curvature_radius_m > MAX_CURVATURE_RADIUS_M:
+        # geometric shapes every zone to this curvature radius: kilometres are a typo.
+        raise ValueError(f'cruise_speed / min(design_turn_rate, max_turn_rate) = '
+                         f'{params.min_curvature_radius_m:g} m exceeds '
+                         f'{MAX_CURVATURE_RADIUS_M:g} m')

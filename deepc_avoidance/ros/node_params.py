@@ -1,33 +1,41 @@
-"""Parameter tables shared by the two nodes: descriptors with units and ranges, and --help.
+"""
+What the two nodes share: their parameter tables as ParameterDescriptors, and ``main``.
 
-A node describes its parameters as ``{name: (default, description, unit, bounds)}``; bounds
-``(low, high)`` become the descriptor's floating-point or integer range (enforced by rclpy,
-also for YAML overrides at start), None means unbounded.
+The tables are ``deepc_avoidance.params``. Bounds ``(low, high)`` become the descriptor's
+floating-point or integer range (enforced by rclpy, also for YAML overrides at start), None
+means unbounded; a string parameter with ``choices`` names them in ``additional_constraints``.
 """
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+import sys
+from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence, Tuple, Type
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
+import rclpy
+from rclpy.executors import ExternalShutdownException
 
-ParameterTable = Dict[str, Tuple[Any, str, str, Optional[Tuple[float, float]]]]
+from ..params import Param, usage
+from ..text import one_line
 
 
-def descriptor(name: str, default: Any, description: str, unit: str,
-               bounds: Optional[Tuple[float, float]], *, int_step: int = 1,
-               choices: Sequence[str] = ()) -> ParameterDescriptor:
+class ConfigError(Exception):
+    """A parameter set or scenario the node cannot start with (one-line message)."""
+
+
+def descriptor(param: Param) -> ParameterDescriptor:
     """Return the ParameterDescriptor of one table entry (type from the default)."""
-    text = f'{description} [{unit}]' if unit else description
-    d = ParameterDescriptor(name=name, description=text)
+    default, bounds = param.default, param.bounds
+    text = f'{param.description} [{param.unit}]' if param.unit else param.description
+    d = ParameterDescriptor(name=param.name, description=text)
     if isinstance(default, bool):
         d.type = ParameterType.PARAMETER_BOOL
     elif isinstance(default, int):
         d.type = ParameterType.PARAMETER_INTEGER
         if bounds is not None:
             d.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]),
-                                            step=int_step)]
+                                            step=int(param.int_step))]
     elif isinstance(default, float):
         d.type = ParameterType.PARAMETER_DOUBLE
         if bounds is not None:
@@ -35,22 +43,67 @@ def descriptor(name: str, default: Any, description: str, unit: str,
                 from_value=float(bounds[0]), to_value=float(bounds[1]), step=0.0)]
     else:
         d.type = ParameterType.PARAMETER_STRING
-        if choices:
-            d.additional_constraints = 'one of: ' + ', '.join(choices)
+        if param.choices:
+            d.additional_constraints = 'one of: ' + ', '.join(param.choices)
     return d
-
-
-def usage(header: str, table: ParameterTable) -> str:
-    """Return --help text: the header, then every parameter with its default, unit, range."""
-    lines = [header]
-    for name, (default, description, unit, bounds) in table.items():
-        limits = f' [{bounds[0]:g} .. {bounds[1]:g}]' if bounds else ''
-        unit_text = f' {unit}' if unit else ''
-        lines.append(f'  {name} (default {default!r}{unit_text}){limits}: {description}')
-    return '\n'.join(lines)
 
 
 def wants_help(argv: List[str]) -> bool:
     """Return True when -h/--help stands before any --ros-args in argv (argv[0] = program)."""
     user_args = argv[1:argv.index('--ros-args')] if '--ros-args' in argv else argv[1:]
     return '-h' in user_args or '--help' in user_args
+
+
+def declare(node: Any, table: Iterable[Param], *,
+            errors: Tuple[Type[BaseException], ...] = (Exception,)) -> Dict[str, Any]:
+    """
+    Declare every parameter of ``table`` on ``node`` (with its descriptor); return the values.
+
+    :raises ConfigError: rclpy refused a value (one of ``errors``: out of range, wrong type).
+    """
+    names = []
+    for param in table:
+        try:
+            node.declare_parameter(param.name, param.default, descriptor(param))
+        except errors as exc:
+            text = one_line(exc, max_chars=None, empty=type(exc).__name__)
+            raise ConfigError(f'parameter {param.name}: {text}') from None
+        names.append(param.name)
+    return {name: node.get_parameter(name).value for name in names}
+
+
+Failure = Tuple[Type[BaseException], int, Callable[[BaseException], str]]
+"""(exception class, exit status, message printed after ``<prog>: ``)."""
+
+
+def node_main(prog: str, header: str, table: Sequence[Param], args: Optional[List[str]],
+              make_node: Callable[[], Any], spin: Callable[[Any], int], *,
+              interrupted: int = 0, failures: Sequence[Failure] = ()) -> int:
+    """
+    Run a node: ``--help`` from its table, else rclpy around ``spin(make_node())``.
+
+    Returns the exit code: ``spin``'s; ``interrupted`` after Ctrl-C or an external shutdown;
+    2 after ``ConfigError`` (``<prog>: <message>`` on stderr); each of ``failures`` likewise
+    with its own status and message. The node is destroyed and rclpy shut down in any case.
+    """
+    if wants_help(list(sys.argv if args is None else args)):
+        print(usage(header, table))
+        return 0
+    rclpy.init(args=args)
+    node: Any = None
+    try:
+        node = make_node()
+        code = spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = interrupted
+    except (ConfigError,) + tuple(kind for kind, _, _ in failures) as exc:
+        for kind, status, text in ((ConfigError, 2, str),) + tuple(failures):
+            if isinstance(exc, kind):
+                print(f'{prog}: {text(exc)}', file=sys.stderr)
+                code = status
+                break
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
