@@ -192,6 +192,52 @@ def _extent(obstacle: Dict[str, Any]) -> float:
     return float(obstacle.get('radius', obstacle.get('a', 0.0)))
 
 
+def _draw_current(rng: np.random.Generator
+                  ) -> Tuple[Optional[Dict[str, float]], Tuple[float, float]]:
+    """Draw the sea current of half the scenarios: (current mapping or None, peak [m/s])."""
+    if rng.random() >= 0.5:
+        return None, (0.0, 0.0)
+    speed = rng.uniform(0.05, MAX_CURRENT_MPS)
+    angle = rng.uniform(-math.pi, math.pi)
+    current = {'vx': _r(speed * math.cos(angle)), 'vy': _r(speed * math.sin(angle))}
+    amplitude = 0.0
+    if rng.random() < 0.3:
+        amplitude = _r(rng.uniform(0.1, 0.5))
+        current.update(amplitude=amplitude, period=_r(rng.uniform(120.0, 600.0)))
+    return current, (current['vx'] * (1.0 + amplitude), current['vy'] * (1.0 + amplitude))
+
+
+def _draw_obstacles(rng: np.random.Generator, distance: float, u: np.ndarray, n: np.ndarray,
+                    goal: Tuple[float, float], max_time: float,
+                    peak_current: Tuple[float, float]) -> List[Dict[str, Any]]:
+    """Draw 2-8 obstacles clear of start and goal (see the module docstring)."""
+    start = np.zeros(2)
+    obstacles: List[Dict[str, Any]] = []
+    for _ in range(int(rng.integers(2, 9))):
+        for _draw in range(MAX_DRAWS):
+            ob = _draw_shape(rng)
+            if obstacles and rng.random() < 0.25:
+                # next to an earlier obstacle: zones overlap (their gap < the two margins)
+                other = obstacles[int(rng.integers(len(obstacles)))]
+                gap = rng.uniform(0.2, 1.6) * SAFETY_FACTOR * VEHICLE_LENGTH_M
+                ang = rng.uniform(-math.pi, math.pi)
+                centre = (np.array([other['x'], other['y']]) + (_extent(other) + _extent(ob)
+                          + gap) * np.array([math.cos(ang), math.sin(ang)]))
+            else:
+                along = rng.uniform(60.0, distance - 60.0)
+                e = rng.uniform(-CORRIDOR_HALF_WIDTH_M, CORRIDOR_HALF_WIDTH_M)
+                centre = start + along * u + e * n
+            ob = {'id': len(obstacles) + 1, 'x': _r(centre[0]), 'y': _r(centre[1]), **ob}
+            if rng.random() < 0.25:
+                v = rng.uniform(0.1, MAX_MOVER_SPEED_FRACTION * CRUISE_SPEED_MPS)
+                ang = rng.uniform(-math.pi, math.pi)
+                ob['vx'], ob['vy'] = _r(v * math.cos(ang)), _r(v * math.sin(ang))
+            if _clear_of(ob, (start, np.array(goal)), max_time, peak_current):
+                obstacles.append(ob)
+                break
+    return obstacles
+
+
 def generate_dict(seed: int) -> Dict[str, Any]:
     """
     Return the scenario document (YAML-ready mapping) of ``seed``; see the module docstring.
@@ -216,17 +262,7 @@ def generate_dict(seed: int) -> Dict[str, Any]:
     goal = (_r(distance * u[0]), _r(distance * u[1]))
     yaw = _r(bearing + rng.uniform(-0.3, 0.3))
 
-    current: Optional[Dict[str, float]] = None
-    peak_current = (0.0, 0.0)
-    if rng.random() < 0.5:
-        speed = rng.uniform(0.05, MAX_CURRENT_MPS)
-        angle = rng.uniform(-math.pi, math.pi)
-        current = {'vx': _r(speed * math.cos(angle)), 'vy': _r(speed * math.sin(angle))}
-        amplitude = 0.0
-        if rng.random() < 0.3:
-            amplitude = _r(rng.uniform(0.1, 0.5))
-            current.update(amplitude=amplitude, period=_r(rng.uniform(120.0, 600.0)))
-        peak_current = (current['vx'] * (1.0 + amplitude), current['vy'] * (1.0 + amplitude))
+    current, peak_current = _draw_current(rng)
 
     # max time: the track at the worst head current, doubled for detours, plus a margin
     max_time = _r(math.ceil(2.0 * distance / (CRUISE_SPEED_MPS - MAX_CURRENT_MPS * 1.5)
@@ -235,30 +271,7 @@ def generate_dict(seed: int) -> Dict[str, Any]:
              'noise_std': 0.5 if rng.random() < 0.25 else 0.0,
              'dropout': 0.1 if rng.random() < 0.25 else 0.0}
 
-    count = int(rng.integers(2, 9))
-    obstacles: List[Dict[str, Any]] = []
-    for _ in range(count):
-        for _draw in range(MAX_DRAWS):
-            ob = _draw_shape(rng)
-            if obstacles and rng.random() < 0.25:
-                # next to an earlier obstacle: zones overlap (their gap < the two margins)
-                other = obstacles[int(rng.integers(len(obstacles)))]
-                gap = rng.uniform(0.2, 1.6) * SAFETY_FACTOR * VEHICLE_LENGTH_M
-                ang = rng.uniform(-math.pi, math.pi)
-                centre = (np.array([other['x'], other['y']]) + (_extent(other) + _extent(ob)
-                          + gap) * np.array([math.cos(ang), math.sin(ang)]))
-            else:
-                s = rng.uniform(60.0, distance - 60.0)
-                e = rng.uniform(-CORRIDOR_HALF_WIDTH_M, CORRIDOR_HALF_WIDTH_M)
-                centre = start + s * u + e * n
-            ob = {'id': len(obstacles) + 1, 'x': _r(centre[0]), 'y': _r(centre[1]), **ob}
-            if rng.random() < 0.25:
-                v = rng.uniform(0.1, MAX_MOVER_SPEED_FRACTION * CRUISE_SPEED_MPS)
-                ang = rng.uniform(-math.pi, math.pi)
-                ob['vx'], ob['vy'] = _r(v * math.cos(ang)), _r(v * math.sin(ang))
-            if _clear_of(ob, (start, np.array(goal)), max_time, peak_current):
-                obstacles.append(ob)
-                break
+    obstacles = _draw_obstacles(rng, distance, u, n, goal, max_time, peak_current)
     while obstacles and not zones_clear(obstacles, (0.0, 0.0), (goal[0], goal[1]),
                                         peak_current, max_time):
         obstacles.pop()
