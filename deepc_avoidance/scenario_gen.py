@@ -258,7 +258,6 @@ def generate_dict(seed: int) -> Dict[str, Any]:
     bearing = rng.uniform(-math.pi, math.pi)                 # direction of the goal [rad]
     u = np.array([math.cos(bearing), math.sin(bearing)])     # along track
     n = np.array([-u[1], u[0]])                              # left of track
-    start = np.zeros(2)
     goal = (_r(distance * u[0]), _r(distance * u[1]))
     yaw = _r(bearing + rng.uniform(-0.3, 0.3))
 
