@@ -24,7 +24,7 @@ world-frame ``Obstacle`` values the guidance core works on:
   differencing two noisy detections. Two fits are made, over ``velocity_window_s`` (5 s) and
   over ``long_velocity_window_s`` (16 s), and the one with the smaller standard error of the
   slope is used (a rock or a steady mover: the long one; an obstacle that turned: the short
-  one); the fit is shrunk toward zero by its significance (see ``_fit``) so that jitter does
+  one); the fit is shrunk toward zero by its significance (see :func:`line_fit`) so that jitter does
   not turn a rock into a moving obstacle.
   A jump (a detection farther from the previous one than ``max_obstacle_speed_mps`` allows, plus
   ``JUMP_SLACK_M``, or a raw fit faster than that cap: an identity reused for another object, an
@@ -68,6 +68,17 @@ RELIST_WINDOW_S = 2.0
 periods of a 2 Hz sonar: a detection lost in one list and back in a later one keeps its track)."""
 
 
+RECENT_WINDOW_S = 2.0
+"""Default window of the recent velocity fit [s] (an obstacle that starts to move)."""
+
+MIN_RECENT_SAMPLES = 5
+"""Detections the recent fit needs (3 degrees of freedom: its t penalty is then ~3.1)."""
+
+TIE_SE2 = 1e-12
+"""[m^2/s^2] added to the penalised se^2 of the recent fit: exact detections of a steady
+mover make every fit exact, and the established choice is then kept."""
+
+
 @dataclass
 class _Track:
     """Internal state of one identity."""
@@ -86,7 +97,8 @@ class ObstacleTracker:
                  long_velocity_window_s: float = 16.0, min_velocity_span_s: float = 0.9,
                  max_obstacle_speed_mps: float = 15.0,
                  odom_history_s: float = 10.0, max_odom_gap_s: float = 1.0,
-                 max_history: int = 32, relist_window_s: float = RELIST_WINDOW_S) -> None:
+                 max_history: int = 32, relist_window_s: float = RELIST_WINDOW_S,
+                 recent_velocity_window_s: float = RECENT_WINDOW_S) -> None:
         """
         Create an empty tracker.
 
@@ -102,6 +114,8 @@ class ObstacleTracker:
         :param max_history: most detections kept per identity.
         :param relist_window_s: a track retired by DELETEALL continues when its identity is
             re-added within this long [s]; 0 = only in the same message.
+        :param recent_velocity_window_s: window of the recent fit that recognises an obstacle
+            starting to move from rest [s]; 0 = off (see :func:`fit_velocity`).
         """
         self.obstacle_memory_s = float(obstacle_memory_s)
         self.velocity_window_s = float(velocity_window_s)
@@ -112,6 +126,7 @@ class ObstacleTracker:
         self.max_odom_gap_s = float(max_odom_gap_s)
         self.max_history = max(2, int(max_history))
         self.relist_window_s = max(0.0, float(relist_window_s))
+        self.recent_velocity_window_s = max(0.0, float(recent_velocity_window_s))
         self.counters: Counter = Counter()
         self._tracks: Dict[str, _Track] = {}
         self._retired: Dict[str, Tuple[float, _Track]] = {}   # key -> (retired at [s], track)
@@ -261,78 +276,10 @@ class ObstacleTracker:
 
     def _velocity(self, history: Deque[Tuple[float, float, float]],
                   ) -> Tuple[float, float, float, float, float]:
-        """
-        Return (vx, vy, raw speed, x, y): the shrunk least-squares velocity [m/s] and position.
-
-        Two straight-line fits are made: over the detections of the last ``velocity_window_s``
-        and over the whole kept history (up to ``long_velocity_window_s``). The one whose slope
-        has the smaller standard error is used: for a rock or a steady mover the long fit
-        averages out several times more jitter; for an obstacle that turned or started to move
-        the straight line no longer fits the long history, its residuals grow and the short
-        fit wins. (With a 1 m sonar the 5 s fit alone gave a rock 0.3 m/s now and then, enough
-        to stretch its zone over a vehicle passing on the boundary.) See ``_fit`` for the fit,
-        the shrinking and the position.
-        """
-        latest = (0.0, 0.0, 0.0, history[-1][1], history[-1][2])
-        t_latest = history[-1][0]
-        start = 0
-        while start < len(history) - 1 and history[start][0] < t_latest - self.velocity_window_s:
-            start += 1
-        points = list(history)
-        best = self._fit(points[start:])
-        if start > 0:
-            long_fit = self._fit(points)
-            if long_fit is not None and (best is None or long_fit[5] < best[5]):
-                best = long_fit
-        return latest if best is None else best[:5]
-
-    def _fit(self, history: Sequence[Tuple[float, float, float]],
-             ) -> Optional[Tuple[float, float, float, float, float, float]]:
-        """
-        Fit a straight line to ``history``; return (vx, vy, raw speed, x, y, se^2) or None.
-
-        None with fewer than ``MIN_VELOCITY_SAMPLES`` detections or a span below
-        ``min_velocity_span_s``. The fitted velocity v is multiplied by |v|^2 / (|v|^2 +
-        (k se)^2), se = standard error of the slope from the fit residuals, k =
-        ``VELOCITY_SIGNIFICANCE``: a velocity well above its noise passes unchanged (exact
-        detections: factor 1), a velocity made of position jitter shrinks toward zero, and the
-        estimate stays continuous (no threshold to flicker across). The position [m] is the fit
-        at the latest stamp with that velocity.
-        """
-        n = len(history)
-        if n < MIN_VELOCITY_SAMPLES or history[-1][0] - history[0][0] < self.min_velocity_span_s:
-            return None
-        t0 = history[-1][0]
-        mean_t = sum(h[0] - t0 for h in history) / n
-        mean_x = sum(h[1] for h in history) / n
-        mean_y = sum(h[2] for h in history) / n
-        stt = sxt = syt = 0.0
-        for t, x, y in history:
-            dt = t - t0 - mean_t
-            stt += dt * dt
-            sxt += dt * (x - mean_x)
-            syt += dt * (y - mean_y)
-        if not stt > 0.0:
-            return None
-        vx, vy = sxt / stt, syt / stt
-        ssr = 0.0                                   # residual sum of squares, both axes [m^2]
-        for t, x, y in history:
-            dt = t - t0 - mean_t
-            ex = x - mean_x - vx * dt
-            ey = y - mean_y - vy * dt
-            ssr += ex * ex + ey * ey
-        se2 = ssr / (n - 2) / stt                   # squared standard error of |v| [m^2/s^2]
-        speed2 = vx * vx + vy * vy
-        raw_speed = math.sqrt(speed2)
-        noise2 = VELOCITY_SIGNIFICANCE ** 2 * se2
-        if not speed2 + noise2 > 0.0:
-            return (0.0, 0.0, 0.0, mean_x, mean_y, 0.0)
-        factor = speed2 / (speed2 + noise2)
-        vx, vy = factor * vx, factor * vy
-        x, y = mean_x - vx * mean_t, mean_y - vy * mean_t     # the fit at the latest stamp
-        if not all(math.isfinite(v) for v in (vx, vy, raw_speed, x, y, se2)):
-            return None
-        return vx, vy, raw_speed, x, y, se2
+        """Return (vx, vy, raw speed, x, y) of ``history`` (see :func:`fit_velocity`)."""
+        return fit_velocity(history, velocity_window_s=self.velocity_window_s,
+                            recent_window_s=self.recent_velocity_window_s,
+                            min_span_s=self.min_velocity_span_s)
 
     # -- output -----------------------------------------------------------------------------
 
@@ -378,3 +325,125 @@ class ObstacleTracker:
         self._odom_t.clear()
         self._odom.clear()
         self._cache = None
+
+
+# -- velocity fit (shared with the perception tracks) ----------------------------------------
+
+History = Sequence[Tuple[float, float, float]]
+"""Detections (t [s], x [m], y [m]) in time order, world frame."""
+
+FitResult = Tuple[float, float, float, float, float, float, int]
+"""(vx, vy [m/s] shrunk, raw speed [m/s], x, y [m] at the latest stamp, se^2, degrees of
+freedom) of one straight-line fit."""
+
+
+def t_quantile_975(dof: int) -> float:
+    """
+    Return (approximately) the 97.5 % quantile of Student's t with ``dof`` degrees of freedom.
+
+    1.96 + 2.5 / dof + 3 / dof^2: within 0.1 of the exact value for dof >= 3 (3.12 vs 3.18 at
+    3, 2.11 vs 2.10 at 18); it penalises fits whose residual scatter rests on few detections.
+    """
+    dof = max(1, int(dof))
+    return 1.96 + 2.5 / dof + 3.0 / (dof * dof)
+
+
+def line_fit(history: History, min_span_s: float,
+             significance: float = VELOCITY_SIGNIFICANCE) -> Optional[FitResult]:
+    """
+    Fit a straight line to ``history``; return a :data:`FitResult` or None.
+
+    None with fewer than ``MIN_VELOCITY_SAMPLES`` detections or a span below ``min_span_s``.
+    The fitted velocity v is multiplied by |v|^2 / (|v|^2 + (k se)^2), se = standard error of
+    the slope from the fit residuals, k = ``significance``: a velocity well above its noise
+    passes unchanged (exact detections: factor 1), a velocity made of position jitter shrinks
+    toward zero, and the estimate stays continuous (no threshold to flicker across). The
+    position [m] is the fit at the latest stamp with that velocity.
+    """
+    n = len(history)
+    if n < MIN_VELOCITY_SAMPLES or history[-1][0] - history[0][0] < min_span_s:
+        return None
+    t0 = history[-1][0]
+    mean_t = sum(h[0] - t0 for h in history) / n
+    mean_x = sum(h[1] for h in history) / n
+    mean_y = sum(h[2] for h in history) / n
+    stt = sxt = syt = 0.0
+    for t, x, y in history:
+        dt = t - t0 - mean_t
+        stt += dt * dt
+        sxt += dt * (x - mean_x)
+        syt += dt * (y - mean_y)
+    if not stt > 0.0:
+        return None
+    vx, vy = sxt / stt, syt / stt
+    ssr = 0.0                                   # residual sum of squares, both axes [m^2]
+    for t, x, y in history:
+        dt = t - t0 - mean_t
+        ex = x - mean_x - vx * dt
+        ey = y - mean_y - vy * dt
+        ssr += ex * ex + ey * ey
+    se2 = ssr / (n - 2) / stt                   # squared standard error of |v| [m^2/s^2]
+    speed2 = vx * vx + vy * vy
+    raw_speed = math.sqrt(speed2)
+    noise2 = significance ** 2 * se2
+    if not speed2 + noise2 > 0.0:
+        return (0.0, 0.0, 0.0, mean_x, mean_y, 0.0, n - 2)
+    factor = speed2 / (speed2 + noise2)
+    vx, vy = factor * vx, factor * vy
+    x, y = mean_x - vx * mean_t, mean_y - vy * mean_t     # the fit at the latest stamp
+    if not all(math.isfinite(v) for v in (vx, vy, raw_speed, x, y, se2)):
+        return None
+    return vx, vy, raw_speed, x, y, se2, n - 2
+
+
+def fit_velocity(history: History, *, velocity_window_s: float = 5.0,
+                 recent_window_s: float = RECENT_WINDOW_S, min_span_s: float = 0.9,
+                 ) -> Tuple[float, float, float, float, float]:
+    """
+    Return (vx, vy, raw speed, x, y): the shrunk least-squares velocity [m/s] and position [m].
+
+    Straight-line fits (:func:`line_fit`) are made over the detections of the last
+    ``velocity_window_s`` (short) and over the whole ``history`` (long; the caller keeps up to
+    its long window). The one whose slope has the smaller standard error is used: for a rock or
+    a steady mover the long fit averages out several times more jitter; for an obstacle that
+    turned the straight line no longer fits the long history, its residuals grow and the short
+    fit wins. (With a 1 m sonar the 5 s fit alone gave a rock 0.3 m/s now and then, enough to
+    stretch its zone over a vehicle passing on the boundary.)
+
+    A third, recent fit over the last ``recent_window_s`` (at least ``MIN_RECENT_SAMPLES``
+    detections) recognises an obstacle that starts to move from rest: the 5 s line through 2 s
+    of rest and 2 s of motion halves the speed, the recent line does not. It replaces the chosen
+    fit only when its half confidence interval t(dof) se is smaller (t = Student's 97.5 %
+    quantile, :func:`t_quantile_975`), and it is shrunk with k = t(dof): a short fit whose
+    residual scatter happens to be small on few detections neither wins nor passes unshrunk,
+    so jitter on a rock does not become a velocity. ``recent_window_s`` = 0 disables it.
+
+    :param history: detections (t, x, y), time order, at least one.
+    :return: The velocity, the raw (unshrunk) speed of the chosen fit, and the position; zero
+        velocity and the latest detection when no fit is possible.
+    """
+    latest = (0.0, 0.0, 0.0, history[-1][1], history[-1][2])
+    t_latest = history[-1][0]
+    points = list(history)
+    start = 0
+    while start < len(points) - 1 and points[start][0] < t_latest - velocity_window_s:
+        start += 1
+    best = line_fit(points[start:], min_span_s)
+    if start > 0:
+        long_fit = line_fit(points, min_span_s)
+        if long_fit is not None and (best is None or long_fit[5] < best[5]):
+            best = long_fit
+    if recent_window_s > 0.0:
+        recent_start = start
+        while (recent_start < len(points) - 1
+               and points[recent_start][0] < t_latest - recent_window_s - STAMP_EPS_S):
+            recent_start += 1
+        if len(points) - recent_start >= MIN_RECENT_SAMPLES and recent_start > start:
+            dof = len(points) - recent_start - 2
+            k = t_quantile_975(dof)
+            recent = line_fit(points[recent_start:], 0.0, significance=k)
+            if recent is not None and (
+                    best is None or k * k * recent[5] + TIE_SE2
+                    < t_quantile_975(best[6]) ** 2 * best[5]):
+                best = recent
+    return latest if best is None else best[:5]
