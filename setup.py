@@ -36,6 +36,7 @@ setup(
             'replay = deepc_avoidance.cli.replay:main',
             'benchmark = deepc_avoidance.cli.benchmark:main',
             'field = deepc_avoidance.cli.field:main',
+            'sonar_obstacles = deepc_avoidance.ros.sonar_obstacles_node:main',
         ],
     },
 )

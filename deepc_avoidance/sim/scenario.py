@@ -40,6 +40,18 @@ angles in radians unless the key says ``_deg``. Keys and defaults::
                                stacks publish to keep RViz free of stale markers
       memory: s                default 60.0: how long deleteall re-sends an obstacle it no
                                longer sees
+      raw-scan keys (sim/beams.py; used when output is scan or both):
+      output: str              default markers: obstacle markers on ``obstacles``; scan: raw
+                               LaserScan on ``sonar/scan`` (sonar_obstacles makes the list);
+                               both: the two
+      beams: int               default 128, 1 .. 20000: beams per ping (sector) / per sweep
+      range_noise_std: m       default 0.2 (Gaussian range noise per beam)
+      beam_dropout: -          default 0.02, [0, 1) (probability that a beam's return is lost)
+      clutter_per_scan: -      default 2.0 (mean number of false returns per ``beams`` beams)
+      mode: str                default sector (all beams at once); scanning (a rotating beam
+                               sweeps fov_deg in sweep_period_s; time_increment set)
+      sweep_period_s: s        default 4.0 (scanning)
+      mount: {x, y, yaw}       default {x: 2.5, y: 0.0, yaw: 0.0}: sonar_link on the body [m, rad]
     max_time: s                default 600.0 (simulated time)
     expect:                    optional, what a correct guidance achieves (tests, benchmark)
       reached: bool            default true
@@ -127,6 +139,15 @@ class ObstacleSpec:
 
 
 @dataclass(frozen=True)
+class SonarMount:
+    """Pose of ``sonar_link`` in the body frame: x, y [m], yaw [rad]."""
+
+    x: float = 2.5
+    y: float = 0.0
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
 class SonarSpec:
     """Forward-looking sonar (see module docstring for units)."""
 
@@ -137,10 +158,24 @@ class SonarSpec:
     dropout: float = 0.0
     list_style: str = 'add'
     memory_s: float = 60.0
+    output: str = 'markers'
+    beams: int = 128
+    range_noise_std_m: float = 0.2
+    beam_dropout: float = 0.02
+    clutter_per_scan: float = 2.0
+    mode: str = 'sector'
+    sweep_period_s: float = 4.0
+    mount: SonarMount = field(default_factory=SonarMount)
 
 
 LIST_STYLES = ('add', 'deleteall')
 """Values of ``sonar.list_style``."""
+
+SONAR_OUTPUTS = ('markers', 'scan', 'both')
+"""Values of ``sonar.output``."""
+
+SONAR_MODES = ('sector', 'scanning')
+"""Values of ``sonar.mode``."""
 
 
 @dataclass(frozen=True)
@@ -296,12 +331,19 @@ def _sonar(raw: Any) -> SonarSpec:
         return SonarSpec()
     raw = _mapping(raw, 'sonar')
     _check_keys(raw, ('range', 'fov_deg', 'rate_hz', 'noise_std', 'dropout', 'list_style',
-                      'memory'), 'sonar')
+                      'memory', 'output', 'beams', 'range_noise_std', 'beam_dropout',
+                      'clutter_per_scan', 'mode', 'sweep_period_s', 'mount'), 'sonar')
     w = 'sonar'
-    list_style = raw.get('list_style', 'add')
-    if list_style not in LIST_STYLES:
-        raise ScenarioError(f'sonar.list_style must be one of {", ".join(LIST_STYLES)} '
-                            f'(got {list_style!r})')
+    list_style = _choice(raw, 'list_style', LIST_STYLES)
+    beams = raw.get('beams', 128)
+    if isinstance(beams, bool) or not isinstance(beams, int) or not 1 <= beams <= 20000:
+        raise ScenarioError(f"'sonar.beams' must be an integer in [1, 20000], got {beams!r}")
+    mount_raw = _mapping(raw.get('mount', {}) or {}, 'sonar.mount')
+    _check_keys(mount_raw, ('x', 'y', 'yaw'), 'sonar.mount')
+    mount = SonarMount(x=_number(mount_raw, 'x', 'sonar.mount', 2.5, low=-1000.0, high=1000.0),
+                       y=_number(mount_raw, 'y', 'sonar.mount', 0.0, low=-1000.0, high=1000.0),
+                       yaw=_number(mount_raw, 'yaw', 'sonar.mount', 0.0, low=-math.pi,
+                                   high=math.pi))
     return SonarSpec(
         range_m=_number(raw, 'range', w, 150.0, low=0.0, low_open=True, high=1.0e5),
         fov_deg=_number(raw, 'fov_deg', w, 120.0, low=0.0, low_open=True, high=360.0),
@@ -310,7 +352,24 @@ def _sonar(raw: Any) -> SonarSpec:
         dropout=_number(raw, 'dropout', w, 0.0, low=0.0, high=1.0, high_open=True),
         list_style=list_style,
         memory_s=_number(raw, 'memory', w, 60.0, low=0.0, low_open=True, high=1.0e6),
+        output=_choice(raw, 'output', SONAR_OUTPUTS),
+        beams=beams,
+        range_noise_std_m=_number(raw, 'range_noise_std', w, 0.2, low=0.0, high=1000.0),
+        beam_dropout=_number(raw, 'beam_dropout', w, 0.02, low=0.0, high=1.0, high_open=True),
+        clutter_per_scan=_number(raw, 'clutter_per_scan', w, 2.0, low=0.0, high=10000.0),
+        mode=_choice(raw, 'mode', SONAR_MODES),
+        sweep_period_s=_number(raw, 'sweep_period_s', w, 4.0, low=0.0, low_open=True,
+                               high=3600.0),
+        mount=mount,
     )
+
+
+def _choice(raw: Mapping[str, Any], key: str, choices: Tuple[str, ...]) -> str:
+    """Return ``sonar.<key>`` (default: the first choice), one of ``choices``."""
+    value = raw.get(key, choices[0])
+    if value not in choices:
+        raise ScenarioError(f'sonar.{key} must be one of {", ".join(choices)} (got {value!r})')
+    return value
 
 
 def _expect(raw: Any) -> Expectation:

@@ -1,0 +1,118 @@
+"""
+Clustering of world-frame returns (pure numpy/scipy).
+
+Two returns are linked when their distance is at most
+
+    link = cluster_distance + LINK_BEAM_FACTOR * beam_width * range * beam_gap
+
+``beam_width`` is the scan's angle increment [rad], ``range`` the larger of the two ranges [m]
+and ``beam_gap`` the number of beams between them: neighbouring beams on a surface are
+``range * beam_width`` apart (more on an oblique surface), so a fixed distance would split a
+far obstacle into single points and merge near ones. Returns of a fan are linked to the next
+``LINK_LOOKAHEAD`` returns in beam order that are at most ``MAX_BEAM_GAP`` beams away
+(bridging dropped beams and isolated clutter between them); point clouds (no beam order) are linked by a k-d tree with ``beam_width`` 0 unless
+given. Clusters are the connected components; those with fewer than ``min_points`` returns are
+dropped (isolated clutter, speckle).
+"""
+
+from __future__ import annotations
+
+from typing import List
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+LINK_BEAM_FACTOR = 2.0
+"""Allowed gap in units of the beam spacing at that range (oblique surfaces up to 60 deg)."""
+
+LINK_LOOKAHEAD = 3
+"""A return of a fan is linked to at most this many following returns in beam order."""
+
+MAX_BEAM_GAP = 3
+"""... and only when at most this many beams apart (two lost beams bridged): the gap between
+two obstacles on either side of an empty sector must not be bridged by its width."""
+
+
+def link_distance(cluster_distance_m: float, beam_width_rad: float, range_m: np.ndarray,
+                  beam_gap: np.ndarray) -> np.ndarray:
+    """Return the largest linking distance [m] for returns at ``range_m``, ``beam_gap`` apart."""
+    return cluster_distance_m + LINK_BEAM_FACTOR * abs(beam_width_rad) * range_m * beam_gap
+
+
+def _fan_labels(xy: np.ndarray, ranges: np.ndarray, beam: np.ndarray, beam_width_rad: float,
+                cluster_distance_m: float) -> np.ndarray:
+    """
+    Label the returns of a fan (beam order): runs bridged by links, unlinked returns alone.
+
+    A link (i, j), j - i <= ``LINK_LOOKAHEAD``, joins every return from i to j into one run;
+    a return without any link inside a run (clutter between two beams of one obstacle) is
+    taken out as a single. For the short links of a fan this equals the connected components
+    except for two obstacles interleaved beam by beam, and costs a few vector operations.
+    """
+    n = len(xy)
+    bridge = np.zeros(n + 1, np.int32)
+    degree = np.zeros(n, np.int32)
+    for step in range(1, min(LINK_LOOKAHEAD, n - 1) + 1):
+        d = np.hypot(*(xy[step:] - xy[:-step]).T)
+        gap = np.abs(beam[step:] - beam[:-step]).astype(np.float64)
+        limit = link_distance(cluster_distance_m, beam_width_rad,
+                              np.maximum(ranges[step:], ranges[:-step]), gap)
+        hit = np.flatnonzero((d <= limit) & (gap <= MAX_BEAM_GAP))
+        starts = np.bincount(hit, minlength=n + 1)
+        ends = np.bincount(hit + step, minlength=n + 1)
+        bridge += starts - ends              # gaps hit .. hit + step - 1 are bridged
+        degree += starts[:n] + ends[:n]
+    bridged = np.cumsum(bridge[:n - 1]) > 0  # gap between i and i + 1 bridged
+    labels = np.concatenate([[0], np.cumsum(~bridged)])
+    alone = degree == 0
+    labels[alone] = n + np.flatnonzero(alone)
+    return labels
+
+
+def cluster_returns(xy: np.ndarray, ranges: np.ndarray, beam: np.ndarray,
+                    beam_width_rad: float, *, cluster_distance_m: float,
+                    min_points: int = 1) -> List[np.ndarray]:
+    """
+    Group returns into clusters.
+
+    :param xy: (n, 2) world positions [m].
+    :param ranges: (n,) ranges from the sonar [m].
+    :param beam: (n,) beam indices in increasing order for a fan; all -1 for a point cloud.
+    :param beam_width_rad: angular spacing of the beams [rad] (0 for a cloud: fixed distance).
+    :param cluster_distance_m: linking distance at zero range [m] (> 0).
+    :param min_points: smallest cluster kept.
+
+    :return: Index arrays into ``xy``, one per kept cluster, ordered by their first index.
+    """
+    n = len(xy)
+    if n == 0:
+        return []
+    if n == 1:
+        return [np.array([0])] if min_points <= 1 else []
+    if beam[0] >= 0:
+        labels = _fan_labels(xy, ranges, beam, beam_width_rad, cluster_distance_m)
+    else:
+        reach = cluster_distance_m + LINK_BEAM_FACTOR * abs(beam_width_rad) * float(ranges.max())
+        pairs = cKDTree(xy).query_pairs(reach, output_type='ndarray')
+        if len(pairs) and beam_width_rad:
+            d = np.hypot(*(xy[pairs[:, 0]] - xy[pairs[:, 1]]).T)
+            limit = link_distance(cluster_distance_m, beam_width_rad,
+                                  np.maximum(ranges[pairs[:, 0]], ranges[pairs[:, 1]]), 1.0)
+            pairs = pairs[d <= limit]
+        if len(pairs) == 0:
+            labels = np.arange(n)
+        else:
+            graph = coo_matrix((np.ones(len(pairs), np.int8), (pairs[:, 0], pairs[:, 1])),
+                               shape=(n, n))
+            _, labels = connected_components(graph, directed=False)
+    order = np.argsort(labels, kind='stable')
+    sorted_labels = labels[order]
+    cuts = np.flatnonzero(np.diff(sorted_labels)) + 1
+    sizes = np.diff(np.concatenate([[0], cuts, [n]]))
+    bounds = np.concatenate([[0], cuts])
+    kept = [order[b:b + k] for b, k in zip(bounds.tolist(), sizes.tolist())
+            if k >= max(1, min_points)]
+    kept.sort(key=lambda g: int(g[0]))
+    return kept

@@ -1,0 +1,339 @@
+"""
+Tracks of sonar clusters: association, M-of-N confirmation, velocity, memory (no rclpy).
+
+* **Association**: each track is predicted to the scan's time with its velocity; detections
+  and tracks are paired by ``scipy.optimize.linear_sum_assignment`` on the centre distances,
+  pairs farther apart than the track's gate being forbidden. The gate is ``GATE_M`` plus the
+  larger of the two sizes plus the distance the obstacle may have moved unseen:
+  ``max_obstacle_speed`` times the time since its last hit for a track without a velocity yet,
+  ``MANOEUVRE_MPS`` times it for a track with one (capped at ``MAX_GATE_TIME_S``).
+  Confirmed tracks are preferred over tentative ones by ``TENTATIVE_PENALTY_M``.
+* **Coverage**: a scan *covers* a track when the track's predicted position lies within the
+  scan's fan (bearing span and ranges) and is not shadowed by a nearer return on its beam.
+  Only covering scans count for confirmation and misses, so an obstacle outside a scanning
+  sonar's current sector, or behind another, is neither confirmed nor dropped by them.
+* **Confirmation (M of N)**: a tentative track becomes confirmed after ``confirm_hits`` hits in
+  the last ``confirm_window`` scans that covered it; it is dropped as soon as that can no
+  longer happen, or when not hit for ``TENTATIVE_MEMORY_S``. Isolated clutter (one return, a
+  different place in the next scan) therefore never becomes a confirmed track.
+* **Velocity and position**: ``deepc_avoidance.tracking.fit_velocity`` over the track's
+  detections, the estimator of the guidance's obstacle memory (one track model): least-squares
+  line fits over the short, long and recent windows, shrunk by their significance. A fit
+  faster than ``max_obstacle_speed`` restarts the history (a wrong association).
+* **Extent**: the largest (by area) shape among the last ``EXTENT_WINDOW`` hits: a shape seen
+  from one side is covered by the back-side rule of ``shapes``; as more is seen (or when the
+  one-sided views leave the window) it converges to the shape of the recent views.
+* **Memory**: a confirmed track is kept (and re-published) while out of view until it has not
+  been hit for ``track_memory`` seconds; it is dropped earlier when ``confirm_window``
+  successive covering scans missed it (in view and not there). Ids are stable integers from 1,
+  never reused; a dropped confirmed track is reported once for a DELETE.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+import math
+from typing import Deque, Dict, List, Optional, Sequence, Tuple
+
+from deepc_avoidance.perception.shapes import Shape
+from deepc_avoidance.tracking import fit_velocity
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+GATE_M = 3.0
+"""Gate radius at zero time and size [m] (noise of a centre estimate)."""
+
+MANOEUVRE_MPS = 3.0
+"""Speed error assumed for a track that has a velocity [m/s]."""
+
+MAX_GATE_TIME_S = 2.0
+"""The gate grows with the time since the last hit up to this long [s]."""
+
+TENTATIVE_PENALTY_M = 1.0
+"""Added to the cost of pairing a detection with a tentative track [m]."""
+
+TENTATIVE_MEMORY_S = 10.0
+"""A tentative track not hit for this long is dropped [s]."""
+
+EXTENT_WINDOW = 8
+"""Hits whose shapes are kept for the extent."""
+
+HISTORY = 64
+"""Most detections kept per track for the velocity fit."""
+
+LONG_WINDOW_S = 16.0
+"""Detections older than this (before the latest) are dropped: the long fit of
+``tracking.fit_velocity`` spans the kept history [s]."""
+
+OCCLUSION_MARGIN_M = 2.0
+"""A return this much nearer than a track's near edge on its beam shadows it [m]."""
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One cluster's shape at its mean measurement time ``t_s`` [s]."""
+
+    shape: Shape
+    t_s: float
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """
+    The region a scan looked at, world frame.
+
+    :ivar origin: (2,) sonar position [m] (mean over the scan).
+    :ivar bearing_lo, span: world bearing of the first beam and the (signed) angle swept to the
+        last one [rad]; span 0 with ``all_bearings`` = everything.
+    :ivar min_range, max_range: ranges looked at [m].
+    :ivar beam_bearing: (n,) world bearings of the beams, or empty (no shadow test).
+    :ivar beam_range: (n,) returned range of each beam (+inf none) [m].
+    """
+
+    origin: np.ndarray
+    bearing_lo: float
+    span: float
+    min_range: float
+    max_range: float
+    beam_bearing: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    beam_range: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    all_bearings: bool = False
+
+    def covers(self, x_m: float, y_m: float, radius_m: float) -> bool:
+        """Tell whether the scan looked at a disc (centre, radius) and it was not shadowed."""
+        dx, dy = x_m - float(self.origin[0]), y_m - float(self.origin[1])
+        dist = math.hypot(dx, dy)
+        if dist - radius_m > self.max_range or dist + radius_m < self.min_range:
+            return False
+        if dist <= radius_m:
+            return True
+        bearing = math.atan2(dy, dx)
+        if not self.all_bearings:
+            rel = (bearing - self.bearing_lo) if self.span >= 0.0 else (self.bearing_lo - bearing)
+            rel = (rel + math.pi) % (2.0 * math.pi) - math.pi
+            width = abs(self.span)
+            if rel < 0.0 or rel > width:
+                return False
+        if len(self.beam_bearing):
+            diff = np.abs(np.angle(np.exp(1j * (self.beam_bearing - bearing))))
+            nearest = int(np.argmin(diff))
+            if self.beam_range[nearest] < dist - radius_m - OCCLUSION_MARGIN_M:
+                return False
+        return True
+
+
+@dataclass
+class Track:
+    """State of one track (see the module docstring)."""
+
+    track_id: int
+    history: Deque[Tuple[float, float, float]]
+    shapes: Deque[Shape]
+    window: Deque[bool]
+    last_hit_s: float
+    confirmed: bool = False
+    misses_in_view: int = 0
+    x_m: float = 0.0
+    y_m: float = 0.0
+    vx_mps: float = 0.0
+    vy_mps: float = 0.0
+    a_m: float = 0.0
+    b_m: float = 0.0
+    yaw_rad: float = 0.0
+
+    def predict(self, t_s: float) -> Tuple[float, float]:
+        """Position predicted at ``t_s`` with the track's velocity [m]."""
+        dt = max(0.0, t_s - self.history[-1][0])
+        return self.x_m + self.vx_mps * dt, self.y_m + self.vy_mps * dt
+
+
+@dataclass(frozen=True)
+class TrackReport:
+    """A track as published: world frame, position at the latest hit ``stamp_s``."""
+
+    track_id: int
+    stamp_s: float
+    x_m: float
+    y_m: float
+    a_m: float
+    b_m: float
+    yaw_rad: float
+    vx_mps: float
+    vy_mps: float
+    confirmed: bool
+
+
+def associate(predicted: np.ndarray, gates: np.ndarray, penalties: np.ndarray,
+              detections: np.ndarray) -> List[Tuple[int, int]]:
+    """
+    Pair tracks with detections (optimal assignment, gated).
+
+    :param predicted: (m, 2) predicted track positions [m].
+    :param gates: (m,) largest allowed distance per track [m] (may be per pair: (m, n)).
+    :param penalties: (m,) cost added for each track [m].
+    :param detections: (n, 2) detection centres [m].
+    :return: (track index, detection index) pairs, each within its gate.
+    """
+    if len(predicted) == 0 or len(detections) == 0:
+        return []
+    d = np.hypot(predicted[:, None, 0] - detections[None, :, 0],
+                 predicted[:, None, 1] - detections[None, :, 1])
+    gate = gates if np.ndim(gates) == 2 else np.asarray(gates)[:, None]
+    allowed = d <= gate
+    if not allowed.any():
+        return []
+    big = 1e9
+    cost = np.where(allowed, d + np.asarray(penalties)[:, None], big)
+    rows, cols = linear_sum_assignment(cost)
+    return [(int(i), int(j)) for i, j in zip(rows, cols) if allowed[i, j]]
+
+
+class SonarTracker:
+    """Tracks of sonar clusters (see the module docstring)."""
+
+    def __init__(self, *, confirm_hits: int = 3, confirm_window: int = 5,
+                 track_memory_s: float = 60.0, max_obstacle_speed_mps: float = 15.0,
+                 velocity_window_s: float = 5.0, recent_window_s: float = 2.0,
+                 min_velocity_span_s: float = 0.9) -> None:
+        """Create an empty tracker (``confirm_hits`` <= ``confirm_window``)."""
+        self.confirm_hits = int(confirm_hits)
+        self.confirm_window = int(confirm_window)
+        self.track_memory_s = float(track_memory_s)
+        self.max_obstacle_speed_mps = float(max_obstacle_speed_mps)
+        self.velocity_window_s = float(velocity_window_s)
+        self.recent_window_s = float(recent_window_s)
+        self.min_velocity_span_s = float(min_velocity_span_s)
+        self.tracks: Dict[int, Track] = {}
+        self._next_id = 1
+        self._deleted: List[int] = []
+        self.counters: Dict[str, int] = {'confirmed': 0, 'dropped': 0, 'velocity_jump': 0,
+                                         'created': 0}
+
+    # -- one scan ---------------------------------------------------------------------------
+
+    def update(self, detections: Sequence[Detection], coverage: Optional[Coverage],
+               t_s: float) -> None:
+        """
+        Take the detections of one scan.
+
+        :param detections: the clusters' shapes and times.
+        :param coverage: what the scan looked at (None: nothing is counted as a miss).
+        :param t_s: the scan's (mean) time [s].
+        """
+        ids = list(self.tracks)
+        tracks = [self.tracks[i] for i in ids]
+        det_xy = np.array([[d.shape.x_m, d.shape.y_m] for d in detections]).reshape(-1, 2)
+        pairs: List[Tuple[int, int]] = []
+        if tracks and len(detections):
+            predicted = np.array([tr.predict(d_t) for tr, d_t in
+                                  zip(tracks, [t_s] * len(tracks))])
+            sizes = np.array([tr.a_m for tr in tracks])
+            det_sizes = np.array([d.shape.a_m for d in detections])
+            unseen = np.array([min(MAX_GATE_TIME_S, max(0.0, t_s - tr.last_hit_s))
+                               for tr in tracks])
+            speed = np.array([MANOEUVRE_MPS if len(tr.history) >= 3
+                              else self.max_obstacle_speed_mps for tr in tracks])
+            gates = (GATE_M + np.maximum(sizes[:, None], det_sizes[None, :])
+                     + (speed * np.maximum(unseen, 0.5))[:, None])
+            penalties = np.array([0.0 if tr.confirmed else TENTATIVE_PENALTY_M
+                                  for tr in tracks])
+            pairs = associate(predicted, gates, penalties, det_xy)
+        hit_tracks = set()
+        used = set()
+        for ti, di in pairs:
+            self._hit(tracks[ti], detections[di])
+            hit_tracks.add(ti)
+            used.add(di)
+        for ti, tr in enumerate(tracks):
+            if ti in hit_tracks:
+                continue
+            x, y = tr.predict(t_s)
+            if coverage is not None and coverage.covers(x, y, tr.b_m):
+                tr.window.append(False)
+                tr.misses_in_view += 1
+        for di, det in enumerate(detections):
+            if di not in used:
+                self._create(det)
+        self._prune(t_s)
+
+    def _create(self, det: Detection) -> None:
+        s = det.shape
+        track = Track(self._next_id, deque([(det.t_s, s.x_m, s.y_m)], maxlen=HISTORY),
+                      deque([s], maxlen=EXTENT_WINDOW), deque([True], maxlen=self.confirm_window),
+                      det.t_s, x_m=s.x_m, y_m=s.y_m, a_m=s.a_m, b_m=s.b_m, yaw_rad=s.yaw_rad)
+        self._next_id += 1
+        self.counters['created'] += 1
+        self.tracks[track.track_id] = track
+        self._check_confirmed(track)
+
+    def _hit(self, track: Track, det: Detection) -> None:
+        s = det.shape
+        if det.t_s <= track.history[-1][0] + 1e-6:      # same time: replace
+            track.history[-1] = (track.history[-1][0], s.x_m, s.y_m)
+        else:
+            track.history.append((det.t_s, s.x_m, s.y_m))
+        while len(track.history) > 2 and track.history[0][0] < det.t_s - LONG_WINDOW_S:
+            track.history.popleft()
+        track.shapes.append(s)
+        track.window.append(True)
+        track.misses_in_view = 0
+        track.last_hit_s = max(track.last_hit_s, det.t_s)
+        vx, vy, raw, x, y = fit_velocity(track.history, velocity_window_s=self.velocity_window_s,
+                                         recent_window_s=self.recent_window_s,
+                                         min_span_s=self.min_velocity_span_s)
+        if raw > self.max_obstacle_speed_mps:
+            self.counters['velocity_jump'] += 1
+            track.history.clear()
+            track.history.append((det.t_s, s.x_m, s.y_m))
+            vx = vy = 0.0
+            x, y = s.x_m, s.y_m
+        track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
+        biggest = max(track.shapes, key=lambda sh: sh.a_m * sh.b_m)
+        track.a_m, track.b_m, track.yaw_rad = biggest.a_m, biggest.b_m, biggest.yaw_rad
+        self._check_confirmed(track)
+
+    def _check_confirmed(self, track: Track) -> None:
+        if not track.confirmed and sum(track.window) >= self.confirm_hits:
+            track.confirmed = True
+            self.counters['confirmed'] += 1
+
+    def _prune(self, now_s: float) -> None:
+        drop = []
+        for tid, tr in self.tracks.items():
+            age = now_s - tr.last_hit_s
+            if tr.confirmed:
+                if age > self.track_memory_s or tr.misses_in_view >= self.confirm_window:
+                    drop.append(tid)
+            else:
+                hits = sum(tr.window)
+                if hits + (self.confirm_window - len(tr.window)) < self.confirm_hits or \
+                        age > min(TENTATIVE_MEMORY_S, self.track_memory_s):
+                    drop.append(tid)
+        for tid in drop:
+            tr = self.tracks.pop(tid)
+            if tr.confirmed:
+                self._deleted.append(tid)
+                self.counters['dropped'] += 1
+
+    # -- output -----------------------------------------------------------------------------
+
+    def expire(self, now_s: float) -> None:
+        """Drop the tracks whose memory ran out at ``now_s`` (the caller's clock)."""
+        self._prune(now_s)
+
+    def take_deleted(self) -> List[int]:
+        """Return (and forget) the ids of the confirmed tracks dropped since the last call."""
+        out, self._deleted = self._deleted, []
+        return out
+
+    def reports(self, *, confirmed: bool = True) -> List[TrackReport]:
+        """Return the confirmed (or the tentative) tracks, by id."""
+        return [TrackReport(t.track_id, t.history[-1][0], t.x_m, t.y_m, t.a_m, t.b_m,
+                            t.yaw_rad, t.vx_mps, t.vy_mps, t.confirmed)
+                for tid, t in sorted(self.tracks.items()) if t.confirmed == confirmed]
+
+    def clear(self) -> None:
+        """Forget every track (ids keep counting up, so an old id is never reused)."""
+        self.tracks.clear()
+        self._deleted.clear()
