@@ -74,6 +74,11 @@ RECENT_WINDOW_S = 2.0
 MIN_RECENT_SAMPLES = 5
 """Detections the recent fit needs (3 degrees of freedom: its t penalty is then ~3.1)."""
 
+MISFIT_RATIO = 9.0
+"""The recent fit also replaces a longer one whose residual variance is this many times its
+own: the longer line no longer fits (an obstacle that started to move under position noise,
+where the long line's small standard error would otherwise keep it)."""
+
 TIE_SE2 = 1e-12
 """[m^2/s^2] added to the penalised se^2 of the recent fit: exact detections of a steady
 mover make every fit exact, and the established choice is then kept."""
@@ -332,9 +337,9 @@ class ObstacleTracker:
 History = Sequence[Tuple[float, float, float]]
 """Detections (t [s], x [m], y [m]) in time order, world frame."""
 
-FitResult = Tuple[float, float, float, float, float, float, int]
-"""(vx, vy [m/s] shrunk, raw speed [m/s], x, y [m] at the latest stamp, se^2, degrees of
-freedom) of one straight-line fit."""
+FitResult = Tuple[float, float, float, float, float, float, int, float]
+"""(vx, vy [m/s] shrunk, raw speed [m/s], x, y [m] at the latest stamp, se^2 [m^2/s^2],
+degrees of freedom, residual variance [m^2]) of one straight-line fit."""
 
 
 def t_quantile_975(dof: int) -> float:
@@ -387,13 +392,13 @@ def line_fit(history: History, min_span_s: float,
     raw_speed = math.sqrt(speed2)
     noise2 = significance ** 2 * se2
     if not speed2 + noise2 > 0.0:
-        return (0.0, 0.0, 0.0, mean_x, mean_y, 0.0, n - 2)
+        return (0.0, 0.0, 0.0, mean_x, mean_y, 0.0, n - 2, 0.0)
     factor = speed2 / (speed2 + noise2)
     vx, vy = factor * vx, factor * vy
     x, y = mean_x - vx * mean_t, mean_y - vy * mean_t     # the fit at the latest stamp
     if not all(math.isfinite(v) for v in (vx, vy, raw_speed, x, y, se2)):
         return None
-    return vx, vy, raw_speed, x, y, se2, n - 2
+    return vx, vy, raw_speed, x, y, se2, n - 2, ssr / (n - 2)
 
 
 def fit_velocity(history: History, *, velocity_window_s: float = 5.0,
@@ -413,8 +418,10 @@ def fit_velocity(history: History, *, velocity_window_s: float = 5.0,
     A third, recent fit over the last ``recent_window_s`` (at least ``MIN_RECENT_SAMPLES``
     detections) recognises an obstacle that starts to move from rest: the 5 s line through 2 s
     of rest and 2 s of motion halves the speed, the recent line does not. It replaces the chosen
-    fit only when its half confidence interval t(dof) se is smaller (t = Student's 97.5 %
-    quantile, :func:`t_quantile_975`), and it is shrunk with k = t(dof): a short fit whose
+    fit when its half confidence interval t(dof) se is smaller (t = Student's 97.5 %
+    quantile, :func:`t_quantile_975`) or the chosen line's residual variance is
+    ``MISFIT_RATIO`` times the recent one's (the longer line does not fit the motion any more);
+    it is shrunk with k = t(dof): a short fit whose
     residual scatter happens to be small on few detections neither wins nor passes unshrunk,
     so jitter on a rock does not become a velocity. ``recent_window_s`` = 0 disables it.
 
@@ -444,6 +451,7 @@ def fit_velocity(history: History, *, velocity_window_s: float = 5.0,
             recent = line_fit(points[recent_start:], 0.0, significance=k)
             if recent is not None and (
                     best is None or k * k * recent[5] + TIE_SE2
-                    < t_quantile_975(best[6]) ** 2 * best[5]):
+                    < t_quantile_975(best[6]) ** 2 * best[5]
+                    or best[7] > MISFIT_RATIO * recent[7] + TIE_SE2):
                 best = recent
     return latest if best is None else best[:5]

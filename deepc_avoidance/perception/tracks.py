@@ -5,8 +5,10 @@ Tracks of sonar clusters: association, M-of-N confirmation, velocity, memory (no
   and tracks are paired by ``scipy.optimize.linear_sum_assignment`` on the centre distances,
   pairs farther apart than the track's gate being forbidden. The gate is ``GATE_M`` plus the
   larger of the two sizes plus the distance the obstacle may have moved unseen:
-  ``max_obstacle_speed`` times the time since its last hit for a track without a velocity yet,
-  ``MANOEUVRE_MPS`` times it for a track with one (capped at ``MAX_GATE_TIME_S``).
+  ``max_obstacle_speed`` times the time since its last hit for a track of one detection,
+  ``MANOEUVRE_MPS`` times it for a track with a velocity (two detections: their difference;
+  more: the fit), capped at ``MAX_GATE_TIME_S``. Random clutter rarely lands three times on a
+  straight line, which is what confirmation then asks of it.
   Confirmed tracks are preferred over tentative ones by ``TENTATIVE_PENALTY_M``.
 * **Coverage**: a scan *covers* a track when the track's predicted position lies within the
   scan's fan (bearing span and ranges) and is not shadowed by a nearer return on its beam.
@@ -142,10 +144,21 @@ class Track:
     b_m: float = 0.0
     yaw_rad: float = 0.0
 
-    def predict(self, t_s: float) -> Tuple[float, float]:
-        """Position predicted at ``t_s`` with the track's velocity [m]."""
+    def predict(self, t_s: float, max_speed_mps: float = math.inf) -> Tuple[float, float]:
+        """
+        Position predicted at ``t_s`` [m]: with the track's velocity, or, for a track of two
+        detections (no fitted velocity yet), with their difference (capped at max_speed).
+        """
         dt = max(0.0, t_s - self.history[-1][0])
-        return self.x_m + self.vx_mps * dt, self.y_m + self.vy_mps * dt
+        vx, vy = self.vx_mps, self.vy_mps
+        if len(self.history) == 2:
+            (t0, x0, y0), (t1, x1, y1) = self.history
+            if t1 - t0 > 1e-6:
+                vx, vy = (x1 - x0) / (t1 - t0), (y1 - y0) / (t1 - t0)
+                speed = math.hypot(vx, vy)
+                if speed > max_speed_mps:
+                    vx, vy = vx * max_speed_mps / speed, vy * max_speed_mps / speed
+        return self.x_m + vx * dt, self.y_m + vy * dt
 
 
 @dataclass(frozen=True)
@@ -226,13 +239,13 @@ class SonarTracker:
         det_xy = np.array([[d.shape.x_m, d.shape.y_m] for d in detections]).reshape(-1, 2)
         pairs: List[Tuple[int, int]] = []
         if tracks and len(detections):
-            predicted = np.array([tr.predict(d_t) for tr, d_t in
-                                  zip(tracks, [t_s] * len(tracks))])
+            predicted = np.array([tr.predict(t_s, self.max_obstacle_speed_mps)
+                                  for tr in tracks])
             sizes = np.array([tr.a_m for tr in tracks])
             det_sizes = np.array([d.shape.a_m for d in detections])
             unseen = np.array([min(MAX_GATE_TIME_S, max(0.0, t_s - tr.last_hit_s))
                                for tr in tracks])
-            speed = np.array([MANOEUVRE_MPS if len(tr.history) >= 3
+            speed = np.array([MANOEUVRE_MPS if len(tr.history) >= 2
                               else self.max_obstacle_speed_mps for tr in tracks])
             gates = (GATE_M + np.maximum(sizes[:, None], det_sizes[None, :])
                      + (speed * np.maximum(unseen, 0.5))[:, None])

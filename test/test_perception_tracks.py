@@ -1,0 +1,171 @@
+"""Perception stage 4: association, M-of-N confirmation, velocity, memory, ids, DELETE."""
+
+import math
+
+from deepc_avoidance.perception.pipeline import PerceptionParams, SonarPerception
+from deepc_avoidance.perception.returns import Mount
+from deepc_avoidance.perception.shapes import Shape
+from deepc_avoidance.perception.tracks import associate, Coverage, Detection, SonarTracker
+from deepc_avoidance.sim.scenario import SonarMount, SonarSpec
+import numpy as np
+from perception_helpers import circle, fan_scan, simulate
+import pytest
+
+EVERYWHERE = Coverage(np.zeros(2), 0.0, 0.0, 0.0, 1e9, all_bearings=True)
+
+
+def det(x, y, t, r=3.0):
+    """A circular detection."""
+    return Detection(Shape(x, y, r, r, 0.0, 'circle', 10), t)
+
+
+def test_m_of_n_confirmation_counts_only_the_scans_that_covered_the_track():
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    pattern = [True, False, True, False, True]         # 3 of 5: confirmed on the 5th scan
+    for k, seen in enumerate(pattern):
+        tracker.update([det(50.0, 0.0, 0.5 * k)] if seen else [], EVERYWHERE, 0.5 * k)
+        assert bool(tracker.reports()) == (k == 4)
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    for k, seen in enumerate([True, False, False, True, False, True]):   # 2 in any 5
+        tracker.update([det(50.0, 0.0, 0.5 * k)] if seen else [], EVERYWHERE, 0.5 * k)
+        assert not tracker.reports()
+    # scans that did not cover it (outside the sector) neither confirm nor count as misses
+    elsewhere = Coverage(np.zeros(2), math.pi / 2, 0.5, 0.0, 1e9)
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    for k, seen in enumerate([True, False, False, False, False, False, True, True]):
+        tracker.update([det(50.0, 0.0, 0.5 * k)] if seen else [],
+                       EVERYWHERE if seen else elsewhere, 0.5 * k)
+    assert len(tracker.reports()) == 1
+
+
+@pytest.mark.parametrize('clutter, min_points', [(20.0, 3), (2.0, 1)])
+def test_isolated_clutter_never_becomes_a_confirmed_track(clutter, min_points):
+    # min_points 1: every clutter return is a cluster and a tentative track; only the
+    # tracker's M-of-N with gated, straight-line association keeps it out. (Clutter at
+    # uniform ranges is dense near the sonar: 6 % of it within 10 m, where single returns do
+    # chain up; min_range 10 m keeps that out of this stress case.)
+    spec = SonarSpec(beams=256, clutter_per_scan=clutter, range_noise_std_m=0.2,
+                     beam_dropout=0.02, mount=SonarMount(0.0, 0.0, 0.0))
+    seen = []
+    perception, _ = simulate([], duration_s=120.0, spec=spec,
+                             params=PerceptionParams(mount=Mount(), min_range_m=10.0,
+                                                     min_cluster_points=min_points),
+                             every=lambda t, p, u: seen.append(len(p.confirmed())))
+    assert max(seen) == 0
+    assert perception.counters['returns'] > 150 * clutter        # it did see the clutter
+    if min_points == 1:
+        assert perception.tracker.counters['created'] > 150 * clutter
+
+
+def test_a_rock_in_clutter_is_confirmed_and_the_clutter_is_not():
+    spec = SonarSpec(beams=256, clutter_per_scan=10.0, mount=SonarMount(0.0, 0.0, 0.0))
+    perception, history = simulate([circle(1, 60.0, 10.0, 6.0)], duration_s=20.0, spec=spec)
+    (report,) = perception.confirmed()
+    assert math.hypot(report.x_m - 60.0, report.y_m - 10.0) < 0.5
+    assert report.a_m >= 6.0
+
+
+def test_association_under_crossing_keeps_each_identity():
+    # two movers cross at (60, 0) at t = 10 s: one east-bound, one north-bound
+    a = circle(1, 40.0, 0.0, 2.0, vx=2.0)
+    b = circle(2, 60.0, -20.0, 2.0, vy=2.0)
+    spec = SonarSpec(beams=512, clutter_per_scan=0.0, range_noise_std_m=0.05, beam_dropout=0.0,
+                     mount=SonarMount(0.0, 0.0, 0.0))
+    tracks = {}
+
+    def check(t, perception, updates):
+        for r in perception.confirmed():
+            tracks.setdefault(r.track_id, []).append((t, r.vx_mps, r.vy_mps))
+
+    perception, _ = simulate([a, b], duration_s=20.0, spec=spec, every=check)
+    final = {r.track_id: r for r in perception.confirmed()}
+    assert len(final) == 2
+    east = [r for r in final.values() if r.vx_mps > 1.0]
+    north = [r for r in final.values() if r.vy_mps > 1.0]
+    assert len(east) == 1 and len(north) == 1
+    assert east[0].x_m == pytest.approx(80.0, abs=1.5)
+    assert north[0].y_m == pytest.approx(20.0, abs=1.5)
+    # each id kept its direction through the crossing (never swapped)
+    for tid, samples in tracks.items():
+        late = [s for s in samples if s[0] > 4.0]
+        directions = {('east' if vx > vy else 'north') for _, vx, vy in late}
+        assert len(directions) == 1, (tid, late)
+
+
+def test_a_mover_gets_its_velocity():
+    mover = circle(1, 80.0, -40.0, 5.0, vx=-0.5, vy=1.0)
+    perception, _ = simulate([mover], duration_s=15.0)
+    (report,) = perception.confirmed()
+    assert report.vx_mps == pytest.approx(-0.5, abs=0.1)
+    assert report.vy_mps == pytest.approx(1.0, abs=0.1)
+
+
+def test_a_track_out_of_view_is_kept_until_track_memory_then_deleted():
+    # the rock is in view for 5 s, then the vehicle turns away (yaw pi)
+    def pose_at(t):
+        return (0.0, 0.0, 0.0 if t < 5.0 else math.pi)
+
+    params = PerceptionParams(mount=Mount(), track_memory_s=20.0)
+    out = []
+    perception, history = simulate([circle(1, 50.0, 0.0, 5.0)], duration_s=30.0,
+                                   params=params, pose_at=pose_at,
+                                   every=lambda t, p, u: out.append((t, u)))
+    listed = [t for t, u in out if any(x.key == 'sonar/1' and x.action == 'add' for x in u)]
+    deleted = [t for t, u in out if any(x.key == 'sonar/1' and x.action == 'delete' for x in u)]
+    assert listed[0] <= 1.5 and listed[-1] == pytest.approx(24.5, abs=0.6)   # re-sent out of view
+    assert deleted == [pytest.approx(25.0, abs=0.6)]                        # one DELETE
+    assert all(x.key != 'sonar/1' for t, u in out if t > 25.5 for x in u)
+    # the re-sent marker keeps the stamp of its latest hit (no fake samples for the guidance)
+    stamps = {x.stamp_s for t, u in out if t > 6.0 for x in u if x.action == 'add'}
+    assert len(stamps) == 1 and stamps.pop() < 5.0
+
+
+def test_a_track_in_view_but_gone_is_dropped_after_the_window():
+    tracker = SonarTracker(confirm_hits=2, confirm_window=3)
+    for k in range(4):
+        tracker.update([det(50.0, 0.0, 0.5 * k)], EVERYWHERE, 0.5 * k)
+    assert [r.track_id for r in tracker.reports()] == [1]
+    for k in range(4, 7):
+        tracker.update([], EVERYWHERE, 0.5 * k)
+    assert tracker.reports() == [] and tracker.take_deleted() == [1]
+    assert tracker.take_deleted() == []
+    tracker.update([det(50.0, 0.0, 4.0)], EVERYWHERE, 4.0)
+    tracker.update([det(50.0, 0.0, 4.5)], EVERYWHERE, 4.5)
+    assert [r.track_id for r in tracker.reports()] == [2]       # ids are never reused
+
+
+def test_a_shadowed_track_is_not_missed():
+    cov = Coverage(np.zeros(2), -0.5, 1.0, 0.0, 150.0,
+                   beam_bearing=np.linspace(-0.5, 0.5, 11), beam_range=np.full(11, 20.0))
+    assert not cov.covers(50.0, 0.0, 3.0)          # a return at 20 m on its beam: shadowed
+    assert cov.covers(15.0, 0.0, 3.0)
+    assert not cov.covers(0.0, 50.0, 3.0)          # outside the fan
+
+
+def test_gated_assignment_pairs_the_nearest_consistent_set():
+    predicted = np.array([[0.0, 0.0], [10.0, 0.0]])
+    dets = np.array([[9.0, 0.0], [1.0, 0.0], [100.0, 0.0]])
+    pairs = associate(predicted, np.array([3.0, 3.0]), np.zeros(2), dets)
+    assert sorted(pairs) == [(0, 1), (1, 0)]
+    assert associate(predicted, np.array([0.5, 0.5]), np.zeros(2), dets) == []
+
+
+def test_extent_of_a_rock_seen_from_one_side_never_falls_below_the_truth():
+    truth = circle(1, 70.0, 0.0, 8.0)
+    extents = []
+    simulate([truth], duration_s=20.0,
+             every=lambda t, p, u: extents.extend(r.a_m for r in p.confirmed()))
+    assert extents and min(extents) >= 8.0
+
+
+def test_any_sequence_of_scans_keeps_outputs_finite():
+    rng = np.random.default_rng(3)
+    perception = SonarPerception(PerceptionParams(min_cluster_points=1, mount=Mount()))
+    for k in range(60):
+        scan = fan_scan([circle(1, 40.0 + rng.normal(0, 20), rng.normal(0, 30),
+                                abs(rng.normal(3, 3)) + 0.1)], beams=64, stamp_s=0.5 * k,
+                        noise_std=float(abs(rng.normal(0, 2))), seed=k)
+        scan.ranges[rng.integers(0, 64, 5)] = rng.uniform(-10, 200, 5)
+        perception.process_scan(scan)
+        for u in perception.marker_updates():
+            assert all(math.isfinite(v) for v in (u.x_m, u.y_m, u.a_m, u.b_m, u.yaw_rad))
