@@ -23,7 +23,7 @@ import time
 from typing import Any, Callable, Deque, Dict, Iterable, List, Optional, Sequence, Tuple
 
 from deepc_avoidance.adapters import MarkerUpdate, OdomSample, Rejected
-from deepc_avoidance.perception.clusters import cluster_returns
+from deepc_avoidance.perception.clusters import cluster_returns, MAX_BEAM_GAP
 from deepc_avoidance.perception.returns import (gate_returns, Mount, PointSet,
                                                 points_from_cloud_msg, points_to_world,
                                                 PoseHistory, Scan, scan_from_msg,
@@ -127,6 +127,8 @@ class SonarPerception:
         self._tracking_us: Deque[float] = deque(maxlen=100)     # shapes -> tracks [us]
         self._published_ids: set = set()
         self._latest_scan_s: Optional[float] = None
+        self._tail: Optional[_Tail] = None
+        self._pending: Optional[WorldReturns] = None
 
     @staticmethod
     def _make_tracker(params: PerceptionParams) -> SonarTracker:
@@ -157,6 +159,7 @@ class SonarPerception:
         self.poses.clear()
         self._published_ids.clear()
         self._latest_scan_s = None
+        self._tail = None
         self.last = None
 
     # -- inputs -----------------------------------------------------------------------------
@@ -199,7 +202,14 @@ class SonarPerception:
     # -- processing -------------------------------------------------------------------------
 
     def process_scan(self, scan: Scan) -> Optional[CycleResult]:
-        """Process a validated scan; None (counted ``no_odom_at_stamp``) without a pose."""
+        """
+        Process a validated scan; None (counted ``no_odom_at_stamp``) without a pose.
+
+        A mechanically scanning sonar (``time_increment`` > 0) publishes its sweep in pieces:
+        a scan that continues the previous one (next beam angle and time) is joined to it, and
+        the clusters that reach the last beam of a piece wait for the next piece (an obstacle
+        on the boundary is one cluster, not two halves).
+        """
         start = self.clock()
         p = self.params
         beams = gate_returns(scan, min_range_m=p.min_range_m, max_range_m=p.max_range_m,
@@ -210,9 +220,22 @@ class SonarPerception:
             return None
         returns = scan_to_world(scan, beams, self.poses, p.mount, geometry)
         self.counters['scans'] += 1
+        n = len(scan.ranges)
+        tail = self._tail
+        self._tail = None
+        offset = 0
+        if tail is not None and tail.continued_by(scan):
+            offset = tail.next_beam
+            returns = concat(tail.returns, shift_beams(returns, offset))
+        elif tail is not None and len(tail.returns.xy):
+            # the sweep ended (fly-back, gap): its waiting clusters touch the last beam
+            self._extract(tail.returns, None, tail.beam_width, tail.range_limit, tail.stamp_s,
+                          self.clock(), first_beam=tail.first_beam,
+                          last_beam=tail.next_beam - 1)
+        first_beam = tail.first_beam if offset else 0
+        last_beam = offset + n - 1
         # what the scan looked at: its fan from the (mean) sonar position, with its shadows
         origin, bearing = geometry
-        n = len(scan.ranges)
         full = abs(scan.angle_increment) * n >= 2.0 * math.pi - 1e-9
         shadow = np.where(np.isfinite(scan.ranges) & (scan.ranges >= scan.range_min)
                           & (scan.ranges >= p.min_range_m), scan.ranges, np.inf)
@@ -223,7 +246,14 @@ class SonarPerception:
                                 max(scan.range_min, p.min_range_m),
                                 min(scan.range_max, p.max_range_m), bearing, shadow,
                                 all_bearings=full)
-        return self._extract(returns, coverage, abs(scan.angle_increment), scan.stamp_s, start)
+        range_limit = min(scan.range_max, p.max_range_m)
+        stream = scan.time_increment > 0.0 and not full
+        result = self._extract(returns, coverage, abs(scan.angle_increment), range_limit,
+                               scan.stamp_s, start, first_beam=-1 if full else first_beam,
+                               last_beam=-1 if full else last_beam, stream=stream)
+        if stream:
+            self._tail = _Tail(self._pending, scan, offset + n, first_beam, range_limit)
+        return result
 
     def process_points(self, points: PointSet) -> Optional[CycleResult]:
         """Process a validated point set; None (counted ``no_odom_at_stamp``) without a pose."""
@@ -244,10 +274,12 @@ class SonarPerception:
             coverage = Coverage(returns.origin[0], float(returns.bearing[0] + rel.min()),
                                 float(rel.max() - rel.min()), p.min_range_m,
                                 float(returns.ranges.max()))
-        return self._extract(returns, coverage, 0.0, points.stamp_s, start)
+        return self._extract(returns, coverage, 0.0, p.max_range_m, points.stamp_s, start)
 
     def _extract(self, returns: WorldReturns, coverage: Optional[Coverage],
-                 beam_width_rad: float, stamp_s: float, start: float) -> CycleResult:
+                 beam_width_rad: float, range_limit_m: float, stamp_s: float, start: float, *,
+                 first_beam: int = -1, last_beam: int = -1, stream: bool = False,
+                 ) -> CycleResult:
         p = self.params
         if self._latest_scan_s is not None and stamp_s < self._latest_scan_s - 1.0:
             self.counters['time_jumps'] += 1          # bag loop, simulator restart
@@ -257,6 +289,20 @@ class SonarPerception:
         groups = cluster_returns(returns.xy, returns.ranges, returns.beam, beam_width_rad,
                                  cluster_distance_m=p.cluster_distance_m,
                                  min_points=p.min_cluster_points)
+        self._pending = select(returns, np.zeros(0, int))
+        if stream and groups:
+            # clusters reaching the last beam of a sweep piece wait for the next piece
+            open_end = [g for g in groups if int(returns.beam[g].max()) >= last_beam -
+                        MAX_BEAM_GAP]
+            if open_end:
+                waiting = np.concatenate(open_end)
+                low = int(returns.beam[waiting].min())
+                tail = np.flatnonzero(returns.beam >= low)
+                self._pending = select(returns, tail)
+                groups = [g for g in groups if int(returns.beam[g].min()) < low]
+                if coverage is not None:
+                    coverage = _cut_coverage(coverage, returns.bearing[tail].min(),
+                                             returns.bearing[tail].max())
         if groups:
             order = np.concatenate(groups)
             counts = np.array([len(g) for g in groups])
@@ -265,10 +311,16 @@ class SonarPerception:
             times = np.add.reduceat(returns.times[order], starts) / counts
             shapes = cluster_shapes(returns.xy[order], origin, starts, counts,
                                     min_radius_m=p.min_obstacle_radius_m, exact=p.exact_ellipse)
+            far = np.maximum.reduceat(returns.ranges[order], starts)
+            beams = returns.beam[order]
+            lo, hi = np.minimum.reduceat(beams, starts), np.maximum.reduceat(beams, starts)
+            cut = ((far >= range_limit_m - p.cluster_distance_m)
+                   | ((first_beam >= 0) & (lo <= first_beam + MAX_BEAM_GAP))
+                   | ((last_beam >= 0) & (hi >= last_beam - MAX_BEAM_GAP))).tolist()
         else:
-            shapes, times = [], np.zeros(0)
+            shapes, times, cut = [], np.zeros(0), []
         extraction_us = (self.clock() - start) * 1e6
-        detections = [Detection(shape, float(t)) for shape, t in zip(shapes, times)]
+        detections = [Detection(shape, float(t), c) for shape, t, c in zip(shapes, times, cut)]
         t_scan = float(returns.times.mean()) if len(returns.times) else stamp_s
         self.tracker.update(detections, coverage, max(t_scan, stamp_s))
         self._tracking_us.append((self.clock() - start) * 1e6 - extraction_us)
@@ -329,6 +381,63 @@ class SonarPerception:
         for reason, count in sorted(self.rejected.items()):
             values[f'rejected {reason}'] = str(count)
         return values
+
+
+@dataclass
+class _Tail:
+    """The waiting returns of a scanning sonar's sweep piece and where the next one starts."""
+
+    returns: WorldReturns
+    scan: Scan
+    next_beam: int
+    first_beam: int
+    range_limit: float
+
+    @property
+    def stamp_s(self) -> float:
+        """Stamp of the piece [s]."""
+        return self.scan.stamp_s
+
+    @property
+    def beam_width(self) -> float:
+        """Beam spacing [rad]."""
+        return abs(self.scan.angle_increment)
+
+    def continued_by(self, scan: Scan) -> bool:
+        """Tell whether ``scan`` is the next piece of the same sweep."""
+        prev = self.scan
+        n = len(prev.ranges)
+        if (scan.frame != prev.frame or scan.time_increment <= 0.0
+                or abs(scan.angle_increment - prev.angle_increment) > 1e-9
+                or abs(scan.time_increment - prev.time_increment) > 1e-9):
+            return False
+        next_angle = prev.angle_min + n * prev.angle_increment
+        next_time = prev.stamp_s + n * prev.time_increment
+        return (abs(scan.angle_min - next_angle) <= 0.5 * abs(prev.angle_increment)
+                and abs(scan.stamp_s - next_time) <= 0.5 * prev.time_increment + 1e-6)
+
+
+def concat(a: WorldReturns, b: WorldReturns) -> WorldReturns:
+    """Return the returns of ``a`` followed by those of ``b``."""
+    return WorldReturns(np.vstack([a.xy, b.xy]), np.vstack([a.origin, b.origin]),
+                        np.concatenate([a.ranges, b.ranges]),
+                        np.concatenate([a.times, b.times]),
+                        np.concatenate([a.beam, b.beam]),
+                        np.concatenate([a.bearing, b.bearing]))
+
+
+def shift_beams(r: WorldReturns, offset: int) -> WorldReturns:
+    """Return ``r`` with its beam indices shifted by ``offset``."""
+    return WorldReturns(r.xy, r.origin, r.ranges, r.times, r.beam + offset, r.bearing)
+
+
+def _cut_coverage(coverage: Coverage, lo: float, hi: float) -> Coverage:
+    """Return the coverage without the bearings [lo, hi] at its end (waiting returns)."""
+    start = coverage.bearing_lo
+    sign = 1.0 if coverage.span >= 0.0 else -1.0
+    first = min(((b - start) * sign) % (2.0 * math.pi) for b in (lo, hi))
+    return Coverage(coverage.origin, start, sign * max(0.0, first), coverage.min_range,
+                    coverage.max_range, coverage.beam_bearing, coverage.beam_range)
 
 
 def scan_from_fields(fields: Any, frame: str = 'sonar') -> Scan:

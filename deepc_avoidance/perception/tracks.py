@@ -24,7 +24,9 @@ Tracks of sonar clusters: association, M-of-N confirmation, velocity, memory (no
   faster than ``max_obstacle_speed`` restarts the history (a wrong association).
 * **Extent**: the largest (by area) shape among the last ``EXTENT_WINDOW`` hits: a shape seen
   from one side is covered by the back-side rule of ``shapes``; as more is seen (or when the
-  one-sided views leave the window) it converges to the shape of the recent views.
+  one-sided views leave the window) it converges to the shape of the recent views. An
+  ellipse of a cluster cut by the range limit or the edge of the fan is not used (it may miss
+  the cut-off part): a track is confirmed only once it has a shape that is not cut.
 * **Memory**: a confirmed track is kept (and re-published) while out of view until it has not
   been hit for ``track_memory`` seconds; it is dropped earlier when ``confirm_window``
   successive covering scans missed it (in view and not there). Ids are stable integers from 1,
@@ -74,10 +76,22 @@ OCCLUSION_MARGIN_M = 2.0
 
 @dataclass(frozen=True)
 class Detection:
-    """One cluster's shape at its mean measurement time ``t_s`` [s]."""
+    """
+    One cluster's shape at its mean measurement time ``t_s`` [s].
+
+    ``cut``: the cluster touches the edge of what the scan looked at (the range limit or the
+    first/last beam), so an ellipse from it may miss the cut-off part (a circle fitted to the
+    arc does not: the cut arc is still an arc of the circle).
+    """
 
     shape: Shape
     t_s: float
+    cut: bool = False
+
+    @property
+    def trusted(self) -> bool:
+        """Tell whether the shape may be used for the extent."""
+        return not self.cut or self.shape.kind == 'circle'
 
 
 @dataclass(frozen=True)
@@ -273,7 +287,8 @@ class SonarTracker:
     def _create(self, det: Detection) -> None:
         s = det.shape
         track = Track(self._next_id, deque([(det.t_s, s.x_m, s.y_m)], maxlen=HISTORY),
-                      deque([s], maxlen=EXTENT_WINDOW), deque([True], maxlen=self.confirm_window),
+                      deque([s] if det.trusted else [], maxlen=EXTENT_WINDOW),
+                      deque([True], maxlen=self.confirm_window),
                       det.t_s, x_m=s.x_m, y_m=s.y_m, a_m=s.a_m, b_m=s.b_m, yaw_rad=s.yaw_rad)
         self._next_id += 1
         self.counters['created'] += 1
@@ -288,7 +303,8 @@ class SonarTracker:
             track.history.append((det.t_s, s.x_m, s.y_m))
         while len(track.history) > 2 and track.history[0][0] < det.t_s - LONG_WINDOW_S:
             track.history.popleft()
-        track.shapes.append(s)
+        if det.trusted:
+            track.shapes.append(s)
         track.window.append(True)
         track.misses_in_view = 0
         track.last_hit_s = max(track.last_hit_s, det.t_s)
@@ -302,12 +318,13 @@ class SonarTracker:
             vx = vy = 0.0
             x, y = s.x_m, s.y_m
         track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
-        biggest = max(track.shapes, key=lambda sh: sh.a_m * sh.b_m)
+        shapes = track.shapes or [s]
+        biggest = max(shapes, key=lambda sh: sh.a_m * sh.b_m)
         track.a_m, track.b_m, track.yaw_rad = biggest.a_m, biggest.b_m, biggest.yaw_rad
         self._check_confirmed(track)
 
     def _check_confirmed(self, track: Track) -> None:
-        if not track.confirmed and sum(track.window) >= self.confirm_hits:
+        if not track.confirmed and track.shapes and sum(track.window) >= self.confirm_hits:
             track.confirmed = True
             self.counters['confirmed'] += 1
 
