@@ -168,9 +168,8 @@ def debug_markers(perception: SonarPerception, result: Optional[CycleResult],
             strip.color = _color(1.0, 1.0, 0.0, 0.9)
             if not _finite(shape.x_m, shape.y_m, shape.a_m, shape.b_m, shape.yaw_rad):
                 continue
-            for x, y in messages.ellipse_points(shape.x_m, shape.y_m, shape.a_m, shape.b_m,
-                                                shape.yaw_rad):
-                strip.points.append(Point(x=float(x), y=float(y), z=0.0))
+            strip.points = messages.ellipse_points(shape.x_m, shape.y_m, shape.a_m, shape.b_m,
+                                                   shape.yaw_rad)
             out.markers.append(strip)
     for report in perception.tentative():
         if not _finite(report.x_m, report.y_m, report.a_m, report.b_m, report.yaw_rad):
@@ -346,7 +345,7 @@ class SonarObstaclesNode(LifecycleNode):
         self._after_input('sonar/scan')
         if result is not None:
             self._sensor_clock = (result.stamp_s, self._now_s())
-            self._publish(result)
+            self._guard(self._publish, result)
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         if self.perception is None:
@@ -356,16 +355,17 @@ class SonarObstaclesNode(LifecycleNode):
         self._after_input('sonar/points')
         if result is not None:
             self._sensor_clock = (result.stamp_s, self._now_s())
-            self._publish(result)
+            self._guard(self._publish, result)
 
     def _guard(self, handler: Any, msg: Any) -> Optional[CycleResult]:
         """Run a core handler; an unexpected error is counted, never raised into the executor."""
         try:
             return handler(msg)
         except Exception as exc:       # noqa: B902 - the node must survive any message
-            self.perception.reject('internal_error')
-            self.get_logger().error(f'scan not processed: {_one_line(exc)}',
-                                    throttle_duration_sec=5.0)
+            if self.perception is not None:
+                self.perception.reject('internal_error')
+            self.get_logger().error(f'{getattr(handler, "__name__", "handler")} failed: '
+                                    f'{_one_line(exc)}', throttle_duration_sec=5.0)
             return None
 
     def _after_input(self, what: str) -> None:
@@ -390,7 +390,7 @@ class SonarObstaclesNode(LifecycleNode):
             # the node time elapsed since (robust to an offset between the two clocks)
             stamp_s, node_s = self._sensor_clock
             self.perception.expire(stamp_s + max(0.0, now_s - node_s))
-        self._publish(None)
+        self._guard(self._publish, None)
 
     def _publish(self, result: Optional[CycleResult]) -> None:
         if not self._active or self.perception is None:
