@@ -24,8 +24,11 @@ world-frame ``Obstacle`` values the guidance core works on:
   differencing two noisy detections. Two fits are made, over ``velocity_window_s`` (5 s) and
   over ``long_velocity_window_s`` (16 s), and the one with the smaller standard error of the
   slope is used (a rock or a steady mover: the long one; an obstacle that turned: the short
-  one); the fit is shrunk toward zero by its significance (see :func:`line_fit`) so that jitter does
-  not turn a rock into a moving obstacle.
+  one); the fit is shrunk toward zero by its significance (see :func:`line_fit`) so that jitter
+  does not turn a rock into a moving obstacle. A third, recent fit over the last
+  ``recent_velocity_window_s`` (2 s) recognises an obstacle that starts moving from rest
+  (:func:`fit_velocity`). The fit functions are module-level: the perception tracks use the
+  same estimator.
   A jump (a detection farther from the previous one than ``max_obstacle_speed_mps`` allows, plus
   ``JUMP_SLACK_M``, or a raw fit faster than that cap: an identity reused for another object, an
   outlier) is rejected as a velocity: the history restarts at the new position with zero

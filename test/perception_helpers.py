@@ -3,7 +3,7 @@
 import math
 from typing import List, Sequence, Tuple
 
-from deepc_avoidance.perception.pipeline import PerceptionParams, perceive, SonarPerception
+from deepc_avoidance.perception.pipeline import perceive, PerceptionParams, SonarPerception
 from deepc_avoidance.perception.returns import Mount, PoseHistory, Scan
 from deepc_avoidance.sim.beams import BeamSonar, ray_ranges
 from deepc_avoidance.sim.scenario import ObstacleSpec, SonarMount, SonarSpec
@@ -12,7 +12,7 @@ import numpy as np
 
 def circle(oid: int, x: float, y: float, r: float, vx: float = 0.0,
            vy: float = 0.0) -> ObstacleSpec:
-    """A true circle."""
+    """Return a true circle."""
     return ObstacleSpec(oid, x, y, r, r, 0.0, vx, vy)
 
 
@@ -20,7 +20,7 @@ def fan_scan(obstacles: Sequence[ObstacleSpec], *, beams: int = 256, fov_deg: fl
              max_range: float = 150.0, stamp_s: float = 0.0, frame: str = 'world',
              origin: Tuple[float, float, float] = (0.0, 0.0, 0.0),
              noise_std: float = 0.0, seed: int = 0) -> Scan:
-    """An exact (or noisy) sector scan cast from ``origin`` (world pose of the scan frame)."""
+    """Return an exact (or noisy) sector scan cast from ``origin`` (the scan frame pose)."""
     fov = math.radians(fov_deg)
     angles = -0.5 * fov + fov * np.arange(beams) / (beams - 1)
     ox, oy, yaw = origin
@@ -37,7 +37,7 @@ def fan_scan(obstacles: Sequence[ObstacleSpec], *, beams: int = 256, fov_deg: fl
 
 
 def outline(o: ObstacleSpec, n: int = 180) -> np.ndarray:
-    """Points on the true boundary of an obstacle (n, 2)."""
+    """Return points on the true boundary of an obstacle (n, 2)."""
     th = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
     c, s = math.cos(o.yaw), math.sin(o.yaw)
     px, py = o.a * np.cos(th), o.b * np.sin(th)
@@ -82,7 +82,7 @@ def simulate(obstacles: Sequence[ObstacleSpec], *, duration_s: float, spec: Sona
 
 
 def static_poses(t0: float = -10.0, t1: float = 1000.0) -> PoseHistory:
-    """A pose history of a vehicle at rest at the origin heading east."""
+    """Return the pose history of a vehicle at rest at the origin heading east."""
     poses = PoseHistory(history_s=1e9, max_gap_s=1e9)
     poses.push(t0, 0.0, 0.0, 0.0)
     poses.push(t1, 0.0, 0.0, 0.0)

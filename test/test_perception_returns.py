@@ -7,6 +7,7 @@ from deepc_avoidance.adapters import Rejected
 from deepc_avoidance.perception.returns import (gate_returns, Mount, points_from_cloud_msg,
                                                 points_to_world, PoseHistory, scan_from_msg,
                                                 scan_to_world)
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 from ros_helpers import stamp
@@ -111,8 +112,8 @@ def test_pose_history_interpolates_position_and_yaw_the_short_way_round():
     poses.push(1.0, 10.0, 0.0, -math.pi + 0.1)             # crossed +-pi: 0.2 rad CCW
     x, y, yaw = poses.interpolate(np.array([0.5, 0.25]))
     assert x == pytest.approx([5.0, 2.5])
-    assert math.cos(yaw[0]) == pytest.approx(-1.0) and math.sin(yaw[0]) == pytest.approx(0.0,
-                                                                                        abs=1e-9)
+    assert math.cos(yaw[0]) == pytest.approx(-1.0)
+    assert math.sin(yaw[0]) == pytest.approx(0.0, abs=1e-9)
     assert poses.interpolate(np.array([1.4])) is not None   # within max_gap of the last
     assert poses.interpolate(np.array([1.6])) is None
     assert poses.interpolate(np.array([-0.6])) is None
@@ -189,3 +190,24 @@ def test_huge_point_cloud_is_rejected():
     with pytest.raises(Rejected) as info:
         points_from_cloud_msg(msg, max_points=10, **frames())
     assert info.value.reason == 'too_many_points'
+
+
+@settings(max_examples=80, deadline=None, derandomize=True)
+@given(st.binary(max_size=200), st.integers(-2, 40), st.integers(-2, 12), st.integers(-50, 500),
+       st.integers(0, 12), st.integers(0, 12), st.booleans())
+def test_any_point_cloud_is_read_or_rejected_never_crashes(data, width, step, row_step,
+                                                           x_off, y_off, big_endian):
+    msg = cloud([])
+    msg.fields = [PointField(name='x', offset=x_off, datatype=PointField.FLOAT32, count=1),
+                  PointField(name='y', offset=y_off, datatype=PointField.FLOAT32, count=1)]
+    msg.height, msg.is_bigendian = 1, big_endian
+    try:
+        msg.width, msg.point_step, msg.row_step = width, step, row_step
+    except (AssertionError, ValueError):
+        return                                   # the message type itself refuses it
+    msg.data = data
+    try:
+        points = points_from_cloud_msg(msg, **frames())
+    except Rejected:
+        return
+    assert np.all(np.isfinite(points.xy)) and points.xy.shape[1] == 2

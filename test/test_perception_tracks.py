@@ -15,7 +15,7 @@ EVERYWHERE = Coverage(np.zeros(2), 0.0, 0.0, 0.0, 1e9, all_bearings=True)
 
 
 def det(x, y, t, r=3.0):
-    """A circular detection."""
+    """Return a circular detection."""
     return Detection(Shape(x, y, r, r, 0.0, 'circle', 10), t)
 
 

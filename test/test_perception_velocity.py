@@ -15,7 +15,7 @@ import pytest
 
 
 def add(t, x, y=0.0):
-    """An ADD of a circle at (x, y)."""
+    """Return an ADD of a circle at (x, y)."""
     return MarkerUpdate('s/1', 'add', t, 'world', x, y, 0.0, 5.0, 5.0, 0.0)
 
 

@@ -4,9 +4,9 @@ import glob
 import math
 import os
 
-from deepc_avoidance.perception.pipeline import PerceptionParams, perceive, SonarPerception
+from deepc_avoidance.perception.pipeline import perceive, PerceptionParams, SonarPerception
 from deepc_avoidance.perception.returns import Mount
-from deepc_avoidance.sim.beams import BeamSonar, ray_ranges, RANGE_MIN_M
+from deepc_avoidance.sim.beams import BeamSonar, RANGE_MIN_M, ray_ranges
 from deepc_avoidance.sim.scenario import (load_scenario, ObstacleSpec, parse_scenario,
                                           ScenarioError, SonarMount, SonarSpec)
 import numpy as np
@@ -20,9 +20,9 @@ BASE = {'vehicle': {'x': 0.0, 'y': 0.0}, 'goal': {'x': 100.0, 'y': 0.0}}
 
 
 def exact(**kwargs) -> SonarSpec:
-    """A sonar spec without noise, dropouts or clutter."""
-    values = dict(range_noise_std_m=0.0, beam_dropout=0.0, clutter_per_scan=0.0,
-                  mount=SonarMount(0.0, 0.0, 0.0))
+    """Return a sonar spec without noise, dropouts or clutter."""
+    values = {'range_noise_std_m': 0.0, 'beam_dropout': 0.0, 'clutter_per_scan': 0.0,
+              'mount': SonarMount(0.0, 0.0, 0.0)}
     values.update(kwargs)
     return SonarSpec(**values)
 

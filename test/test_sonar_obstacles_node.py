@@ -92,7 +92,7 @@ def find_executable() -> Path:
 
 
 def laser_scan(t_s: float, **overrides) -> LaserScan:
-    """A 120 deg, 241-beam scan of ROCK in sonar_link (mounted 2.5 m ahead of base_link)."""
+    """Return a 120 deg, 241-beam scan of ROCK in sonar_link (2.5 m ahead of base_link)."""
     angles = np.radians(np.linspace(-60.0, 60.0, 241))
     ranges = ray_ranges(np.full(241, MOUNT_X), np.zeros(241), angles, [ROCK], 150.0)
     msg = LaserScan()
@@ -108,7 +108,7 @@ def laser_scan(t_s: float, **overrides) -> LaserScan:
 
 
 def bad_cloud(t_s: float) -> PointCloud2:
-    """A PointCloud2 whose data is shorter than row_step says."""
+    """Return a PointCloud2 whose data is shorter than row_step says."""
     msg = PointCloud2()
     msg.header.stamp = stamp(t_s)
     msg.header.frame_id = 'sonar_link'
@@ -336,3 +336,13 @@ class TestSonarObstaclesLifecycle:
         assert h.state() == State.PRIMARY_STATE_UNCONFIGURED
         assert h.lifecycle(Transition.TRANSITION_CONFIGURE)
         assert h.status()[2]['confirmed tracks'] == '0'
+
+
+def test_parameter_file_lists_every_parameter_with_its_default():
+    import yaml
+    path = Path(__file__).resolve().parents[1] / 'config' / 'sonar_obstacles.yaml'
+    values = yaml.safe_load(path.read_text())['/**']['ros__parameters']
+    assert set(values) == set(sonar_obstacles_node.PARAMETERS)
+    for name, value in values.items():
+        default = sonar_obstacles_node.PARAMETERS[name][0]
+        assert value == default and type(value) is type(default), name

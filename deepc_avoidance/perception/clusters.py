@@ -10,7 +10,8 @@ and ``beam_gap`` the number of beams between them: neighbouring beams on a surfa
 ``range * beam_width`` apart (more on an oblique surface), so a fixed distance would split a
 far obstacle into single points and merge near ones. Returns of a fan are linked to the next
 ``LINK_LOOKAHEAD`` returns in beam order that are at most ``MAX_BEAM_GAP`` beams away
-(bridging dropped beams and isolated clutter between them); point clouds (no beam order) are linked by a k-d tree with ``beam_width`` 0 unless
+(bridging dropped beams and isolated clutter between them); point clouds (no beam order)
+are linked by a k-d tree with ``beam_width`` 0 unless
 given. Clusters are the connected components; those with fewer than ``min_points`` returns are
 dropped (isolated clutter, speckle).
 """

@@ -24,11 +24,10 @@ from typing import Any, Callable, Deque, Dict, Iterable, List, Optional, Sequenc
 
 from deepc_avoidance.adapters import MarkerUpdate, OdomSample, Rejected
 from deepc_avoidance.perception.clusters import cluster_returns, MAX_BEAM_GAP
-from deepc_avoidance.perception.returns import (gate_returns, Mount, PointSet,
-                                                points_from_cloud_msg, points_to_world,
-                                                PoseHistory, Scan, scan_from_msg,
-                                                scan_geometry, scan_to_world, select,
-                                                WorldReturns)
+from deepc_avoidance.perception.returns import (gate_returns, Mount, points_from_cloud_msg,
+                                                points_to_world, PointSet, PoseHistory, Scan,
+                                                scan_from_msg, scan_geometry, scan_to_world,
+                                                select, WorldReturns)
 from deepc_avoidance.perception.shapes import cluster_shapes, Shape
 from deepc_avoidance.perception.tracks import (Coverage, Detection, SonarTracker,
                                                TrackReport)

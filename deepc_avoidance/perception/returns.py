@@ -384,8 +384,10 @@ def sensor_poses(frame: str, times_s: np.ndarray, poses: Optional[PoseHistory], 
 def scan_geometry(scan: Scan, poses: Optional[PoseHistory], mount: Mount,
                   ) -> Optional[Tuple[np.ndarray, np.ndarray]]:
     """
-    Return (origin (n, 2), bearing (n,)): the sonar's world position and each beam's world
-    bearing at the beam's own time, or None when the odometry does not cover the beam times.
+    Return (origin (n, 2), bearing (n,)) of the beams, or None without odometry.
+
+    origin is the sonar's world position and bearing each beam's world bearing, both at the
+    beam's own time; None when the odometry does not cover the beam times.
     """
     pose = sensor_poses(scan.frame, scan.times, poses, mount)
     if pose is None:
@@ -435,7 +437,8 @@ def points_to_world(points: PointSet, poses: Optional[PoseHistory], mount: Mount
     ox, oy = (fx, fy) if sonar is None else (float(sonar[0][0]), float(sonar[1][0]))
     d = world - (ox, oy)
     origin = np.tile([ox, oy], (len(xy), 1))
-    return WorldReturns(world, origin, np.hypot(d[:, 0], d[:, 1]), np.full(len(xy), points.stamp_s),
+    return WorldReturns(world, origin, np.hypot(d[:, 0], d[:, 1]),
+                        np.full(len(xy), points.stamp_s),
                         np.full(len(xy), -1), np.arctan2(d[:, 1], d[:, 0]))
 
 

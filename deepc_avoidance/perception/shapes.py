@@ -22,14 +22,13 @@ thin crust. Two candidates:
   ellipse at any distance and orientation (in the limit of dense beams; the discrete beams are
   allowed for by margins that err deep and wide). A body seen from one side only therefore
   gets the depth its visible curvature implies, and at least a quarter of its visible width:
-  a flat face gets a quarter of its width, a round body its full diameter. Limitation: a long body seen
-  exactly end-on whose curvature is hidden by the beam spacing gets less than its true depth;
-  it converges as the view turns (the track keeps the largest of its recent shapes). The
-  ellipse is the second-moment
-  ellipse of the symmetric point set scaled to contain every point (closed form, vectorised
-  over clusters); ``exact=True`` takes the smallest enclosing ellipse of
-  ``geometry.ellipse_fit`` instead (0.5-0.8 ms per cluster, too slow for a 256-beam scan with
-  20 obstacles in 1 ms).
+  a flat face gets a quarter of its width, a round body its full diameter. Limitation: a long
+  body seen exactly end-on whose curvature is hidden by the beam spacing gets less than its
+  true depth; it converges as the view turns (the track keeps the largest of its recent
+  shapes). The ellipse is the second-moment ellipse of the symmetric point set scaled to contain
+  every point (closed form, vectorised over clusters); ``exact=True`` takes the smallest
+  enclosing ellipse of ``geometry.ellipse_fit`` instead (0.5-0.8 ms per cluster, too slow for a
+  256-beam scan with 20 obstacles in 1 ms).
 
 Extents are semi-axes a >= b [m], never below ``min_obstacle_radius``; a circle gets its RMS
 residual added (noise on the arc).
@@ -156,9 +155,10 @@ def silhouette_centres(xy: np.ndarray, origin: np.ndarray, starts: np.ndarray,
     front: with s = D_m - n (the arc's sagitta), d = n s / (n - s) and c = m + (d - s) u.
     Exact for circles and ellipses at any distance and orientation in the limit of dense
     beams; d is capped at ``MAX_DEPTH_RATIO`` times max(h, s) (a sonar very close to a large
-    round body) and at least ``MIN_DEPTH_RATIO`` times h (a face that looks flat is
-    still given a quarter of its width of depth). With real beam spacing the outermost returns lie inside the true
-    edges, so c is pushed back by a margin (see the code): the estimate errs deep, not short.
+    round body) and at least ``MIN_DEPTH_RATIO`` times h (a face that looks flat is still
+    given a quarter of its width of depth). With real beam spacing the outermost returns lie
+    inside the true edges, so c is pushed back by a margin (see the code): the estimate errs
+    deep, not short.
 
     :param xy: (n, 2) returns [m], clusters as consecutive runs.
     :param origin: (k, 2) sonar position per cluster [m].

@@ -22,7 +22,9 @@ Tracks of sonar clusters: association, M-of-N confirmation, velocity, memory (no
   detections, the estimator of the guidance's obstacle memory (one track model): least-squares
   line fits over the short, long and recent windows, shrunk by their significance. A fit
   faster than ``max_obstacle_speed`` restarts the history (a wrong association).
-* **Extent**: the largest (by area) shape among the last ``EXTENT_WINDOW`` hits: a shape seen
+* **Extent**: the largest (by area) shape among the last ``EXTENT_WINDOW`` hits (among their
+  circles only when at least half of them are circles: a round body whose circle fit failed
+  once on noise or clutter does not take the reflected ellipse of that scan): a shape seen
   from one side is covered by the back-side rule of ``shapes``; as more is seen (or when the
   one-sided views leave the window) it converges to the shape of the recent views. An
   ellipse of a cluster cut by the range limit or the edge of the fan is not used (it may miss
@@ -160,8 +162,10 @@ class Track:
 
     def predict(self, t_s: float, max_speed_mps: float = math.inf) -> Tuple[float, float]:
         """
-        Position predicted at ``t_s`` [m]: with the track's velocity, or, for a track of two
-        detections (no fitted velocity yet), with their difference (capped at max_speed).
+        Return the position predicted at ``t_s`` [m].
+
+        With the track's velocity, or, for a track of two detections (no fitted velocity
+        yet), with their difference (capped at ``max_speed_mps``).
         """
         dt = max(0.0, t_s - self.history[-1][0])
         vx, vy = self.vx_mps, self.vy_mps
@@ -319,6 +323,9 @@ class SonarTracker:
             x, y = s.x_m, s.y_m
         track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
         shapes = track.shapes or [s]
+        circles = [sh for sh in shapes if sh.kind == 'circle']
+        if 2 * len(circles) >= len(shapes):         # a circle most of the time: a round body
+            shapes = circles
         biggest = max(shapes, key=lambda sh: sh.a_m * sh.b_m)
         track.a_m, track.b_m, track.yaw_rad = biggest.a_m, biggest.b_m, biggest.yaw_rad
         self._check_confirmed(track)

@@ -38,7 +38,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from . import messages, node_params
 from ..adapters import odom_from_msg, Rejected
-from ..perception.pipeline import CycleResult, PerceptionParams, SonarPerception, SONAR_NS
+from ..perception.pipeline import CycleResult, PerceptionParams, SONAR_NS, SonarPerception
 from ..perception.returns import Mount
 
 # name: (default, description, unit, (min, max) or None)
@@ -268,8 +268,8 @@ class SonarObstaclesNode(LifecycleNode):
         self.pub_obstacles = self.create_publisher(MarkerArray, 'obstacles', reliable)
         self.pub_markers = self.create_publisher(MarkerArray, 'sonar/markers', reliable)
         self._pub_handles = [self.pub_obstacles, self.pub_markers]
-        self._timer_handles = [self.create_timer(float(self.get_parameter('publish_period').value),
-                                          self._on_timer)]
+        period = float(self.get_parameter('publish_period').value)
+        self._timer_handles = [self.create_timer(period, self._on_timer)]
         self.get_logger().info('configured')
         return TransitionCallbackReturn.SUCCESS
 
