@@ -37,6 +37,7 @@ from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 from visualization_msgs.msg import Marker, MarkerArray
 
 ROCK = circle(1, 60.0, 5.0, 6.0)          # world frame; the vehicle sits at the origin
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')   # this machine only
 MOUNT_X = 2.5
 
 

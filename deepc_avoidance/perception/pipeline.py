@@ -309,7 +309,8 @@ class SonarPerception:
             origin = np.add.reduceat(returns.origin[order], starts, axis=0) / counts[:, None]
             times = np.add.reduceat(returns.times[order], starts) / counts
             shapes = cluster_shapes(returns.xy[order], origin, starts, counts,
-                                    min_radius_m=p.min_obstacle_radius_m, exact=p.exact_ellipse)
+                                    min_radius_m=p.min_obstacle_radius_m, exact=p.exact_ellipse,
+                                    ordered=bool(len(order) and returns.beam[0] >= 0))
             far = np.maximum.reduceat(returns.ranges[order], starts)
             beams = returns.beam[order]
             lo, hi = np.minimum.reduceat(beams, starts), np.maximum.reduceat(beams, starts)

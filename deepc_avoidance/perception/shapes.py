@@ -36,9 +36,8 @@ residual added (noise on the arc).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 import math
-from typing import List, Optional, Tuple
+from typing import List, NamedTuple, Optional, Tuple
 
 from deepc_avoidance.geometry.ellipse_fit import min_enclosing_ellipse
 import numpy as np
@@ -52,8 +51,7 @@ MIN_DEPTH_RATIO = 0.25
 EDGE_MARGIN_FACTOR = 2.5
 
 
-@dataclass(frozen=True)
-class Shape:
+class Shape(NamedTuple):
     """
     The shape of one cluster, world frame.
 
@@ -142,9 +140,12 @@ def fit_circle(xy: np.ndarray) -> Optional[Tuple[float, float, float, float]]:
 
 
 def silhouette_centres(xy: np.ndarray, origin: np.ndarray, starts: np.ndarray,
-                       counts: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+                       counts: np.ndarray, ordered: bool = False,
+                       ) -> Tuple[np.ndarray, np.ndarray]:
     """
     Return (c (k, 2), h (k,)): each cluster's centre by the reflection rule and half-width.
+
+    ``ordered``: each run is already in bearing order (the beams of a fan).
 
     m = midpoint of the returns of extreme bearing (the silhouette edges, the chord of contact
     of a convex body), u = unit vector from the sonar to m, D_m = |m - sonar|. The diameter
@@ -163,14 +164,24 @@ def silhouette_centres(xy: np.ndarray, origin: np.ndarray, starts: np.ndarray,
     :param xy: (n, 2) returns [m], clusters as consecutive runs.
     :param origin: (k, 2) sonar position per cluster [m].
     """
+    return _silhouette(xy, origin, starts, counts, ordered)[:2]
+
+
+def _silhouette(xy: np.ndarray, origin: np.ndarray, starts: np.ndarray, counts: np.ndarray,
+                ordered: bool) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return (centre, half-width, edge gap) of every cluster (see silhouette_centres)."""
     k = len(starts)
     labels = np.repeat(np.arange(k), counts)
     d = xy - origin[labels]
-    bearing = np.arctan2(d[:, 1], d[:, 0])
-    rel = (bearing - bearing[starts][labels] + np.pi) % (2.0 * np.pi) - np.pi
-    order = np.lexsort((rel, labels))
+    if ordered:
+        order = np.arange(len(xy))
+    else:
+        bearing = np.arctan2(d[:, 1], d[:, 0])
+        rel = (bearing - bearing[starts][labels] + np.pi) % (2.0 * np.pi) - np.pi
+        order = np.lexsort((rel, labels))
+    ends = starts + counts - 1
     lo = xy[order[starts]]
-    hi = xy[order[starts + counts - 1]]
+    hi = xy[order[ends]]
     m = 0.5 * (lo + hi)
     h = 0.5 * np.hypot(*(hi - lo).T)
     to_m = m - origin
@@ -182,43 +193,25 @@ def silhouette_centres(xy: np.ndarray, origin: np.ndarray, starts: np.ndarray,
     n = np.maximum(d[nearest, 0] * u[:, 0] + d[nearest, 1] * u[:, 1], 1e-9)
     sag = np.clip(dist_m - n, 0.0, None)
     cap = MAX_DEPTH_RATIO * np.maximum(h, sag)
-    with np.errstate(divide='ignore', invalid='ignore'):
-        depth = np.where(n - sag > 1e-9, n * sag / (n - sag), cap)
+    ok = n - sag > 1e-9
+    depth = np.where(ok, n * sag / np.where(ok, n - sag, 1.0), cap)
     depth = np.clip(depth, MIN_DEPTH_RATIO * h, cap)
     push = np.maximum(depth - sag, 0.0)
     # beam spacing: the outermost returns lie up to a beam inside the true silhouette edges,
     # where the range changes fastest (sqrt-like), so the chord seems nearer than it is; push
     # the centre back by EDGE_MARGIN_FACTOR times the depth step between the two outermost
     # returns of each edge (a conservative bound of the missed part of that step)
-    two = counts >= 4
-    depth_of = d[:, 0] * u[labels, 0] + d[:, 1] * u[labels, 1]
-    inner_lo = order[np.where(two, starts + 1, starts)]
-    inner_hi = order[np.where(two, starts + counts - 2, starts + counts - 1)]
-    step = 0.5 * (np.abs(depth_of[order[starts]] - depth_of[inner_lo])
-                  + np.abs(depth_of[order[starts + counts - 1]] - depth_of[inner_hi]))
-    push += np.minimum(EDGE_MARGIN_FACTOR * step, np.maximum(h, sag))
-    return m + u * push[:, None], h
-
-
-def edge_gaps(xy: np.ndarray, origin: np.ndarray, starts: np.ndarray,
-              counts: np.ndarray) -> np.ndarray:
-    """
-    Return (k,) the mean distance between the two outermost returns at each silhouette edge.
-
-    The true outline continues up to about that far beyond the outermost returns (beam
-    spacing): the enclosing ellipse is grown by it.
-    """
-    k = len(starts)
-    labels = np.repeat(np.arange(k), counts)
-    d = xy - origin[labels]
-    bearing = np.arctan2(d[:, 1], d[:, 0])
-    rel = (bearing - bearing[starts][labels] + np.pi) % (2.0 * np.pi) - np.pi
-    order = np.lexsort((rel, labels))
     two = counts >= 2
-    lo, lo2 = order[starts], order[np.where(two, starts + 1, starts)]
-    hi, hi2 = order[starts + counts - 1], order[np.where(two, starts + counts - 2,
-                                                         starts + counts - 1)]
-    return 0.5 * (np.hypot(*(xy[lo] - xy[lo2]).T) + np.hypot(*(xy[hi] - xy[hi2]).T))
+    inner_lo = order[np.where(two, starts + 1, starts)]
+    inner_hi = order[np.where(two, ends - 1, ends)]
+    depth_of = d[:, 0] * u[labels, 0] + d[:, 1] * u[labels, 1]
+    step = 0.5 * (np.abs(depth_of[order[starts]] - depth_of[inner_lo])
+                  + np.abs(depth_of[order[ends]] - depth_of[inner_hi]))
+    push += np.minimum(EDGE_MARGIN_FACTOR * np.where(counts >= 4, step, 0.0),
+                       np.maximum(h, sag))
+    # the true outline continues up to about one return spacing beyond the outermost returns
+    gap = 0.5 * (np.hypot(*(lo - xy[inner_lo]).T) + np.hypot(*(hi - xy[inner_hi]).T))
+    return m + u * push[:, None], h, gap
 
 
 def enclosing_ellipses(xy: np.ndarray, centre: np.ndarray, starts: np.ndarray,
@@ -254,7 +247,8 @@ def enclosing_ellipses(xy: np.ndarray, centre: np.ndarray, starts: np.ndarray,
 
 
 def cluster_shapes(xy: np.ndarray, origin: np.ndarray, starts: np.ndarray, counts: np.ndarray,
-                   *, min_radius_m: float, exact: bool = False) -> List[Shape]:
+                   *, min_radius_m: float, exact: bool = False,
+                   ordered: bool = False) -> List[Shape]:
     """
     Return the shape of every cluster (see the module docstring for the rule), vectorised.
 
@@ -263,11 +257,12 @@ def cluster_shapes(xy: np.ndarray, origin: np.ndarray, starts: np.ndarray, count
     :param starts, counts: (k,) first index and size of each run (counts >= 1).
     :param min_radius_m: smallest semi-axis [m] (> 0).
     :param exact: use the smallest enclosing ellipse instead of the moment ellipse.
+    :param ordered: each run is in bearing order already (the beams of a fan).
     """
     k = len(starts)
     if k == 0:
         return []
-    centre, half_width = silhouette_centres(xy, origin, starts, counts)
+    centre, half_width, grow = _silhouette(xy, origin, starts, counts, ordered)
     cx, cy, r, rms, ok = fit_circles(xy, starts, counts)
     mean = _segments(xy, starts) / counts[:, None]
     view = mean - origin
@@ -276,7 +271,6 @@ def cluster_shapes(xy: np.ndarray, origin: np.ndarray, starts: np.ndarray, count
               & (rms <= CIRCLE_RMS_M + CIRCLE_RMS_FRACTION * r)
               & (r <= CIRCLE_MAX_WIDTH_RATIO * half_width))
     a, b, yaw = enclosing_ellipses(xy, centre, starts, counts)
-    grow = edge_gaps(xy, origin, starts, counts)
     a, b = a + grow, b + grow
     out = []
     radius = np.maximum(r + rms, min_radius_m).tolist()
