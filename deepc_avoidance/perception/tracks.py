@@ -24,7 +24,8 @@ Tracks of sonar clusters: association, M-of-N confirmation, velocity, memory (no
   faster than ``max_obstacle_speed`` restarts the history (a wrong association).
 * **Extent**: the largest (by area) shape among the last ``EXTENT_WINDOW`` hits (among their
   circles only when at least half of them are circles: a round body whose circle fit failed
-  once on noise or clutter does not take the reflected ellipse of that scan): a shape seen
+  once on noise or clutter does not take the reflected ellipse of that scan, nor its centre
+  as a position): a shape seen
   from one side is covered by the back-side rule of ``shapes``; as more is seen (or when the
   one-sided views leave the window) it converges to the shape of the recent views. An
   ellipse of a cluster cut by the range limit or the edge of the fan is not used (it may miss
@@ -195,6 +196,12 @@ class TrackReport:
     confirmed: bool
 
 
+def _round(shapes: Sequence[Shape]) -> bool:
+    """Tell whether at least half of ``shapes`` (and at least one) are circles."""
+    circles = sum(1 for sh in shapes if sh.kind == 'circle')
+    return circles > 0 and 2 * circles >= len(shapes)
+
+
 def associate(predicted: np.ndarray, gates: np.ndarray, penalties: np.ndarray,
               detections: np.ndarray) -> List[Tuple[int, int]]:
     """
@@ -301,7 +308,10 @@ class SonarTracker:
 
     def _hit(self, track: Track, det: Detection) -> None:
         s = det.shape
-        if det.t_s <= track.history[-1][0] + 1e-6:      # same time: replace
+        round_body = _round(track.shapes)
+        if round_body and s.kind != 'circle':
+            pass        # a round body's failed circle fit: a hit, but not a position
+        elif det.t_s <= track.history[-1][0] + 1e-6:      # same time: replace
             track.history[-1] = (track.history[-1][0], s.x_m, s.y_m)
         else:
             track.history.append((det.t_s, s.x_m, s.y_m))
@@ -322,10 +332,9 @@ class SonarTracker:
             vx = vy = 0.0
             x, y = s.x_m, s.y_m
         track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
-        shapes = track.shapes or [s]
-        circles = [sh for sh in shapes if sh.kind == 'circle']
-        if 2 * len(circles) >= len(shapes):         # a circle most of the time: a round body
-            shapes = circles
+        shapes = list(track.shapes) or [s]
+        if _round(shapes):                          # a circle most of the time: a round body
+            shapes = [sh for sh in shapes if sh.kind == 'circle']
         biggest = max(shapes, key=lambda sh: sh.a_m * sh.b_m)
         track.a_m, track.b_m, track.yaw_rad = biggest.a_m, biggest.b_m, biggest.yaw_rad
         self._check_confirmed(track)
