@@ -169,3 +169,17 @@ def test_any_sequence_of_scans_keeps_outputs_finite():
         perception.process_scan(scan)
         for u in perception.marker_updates():
             assert all(math.isfinite(v) for v in (u.x_m, u.y_m, u.a_m, u.b_m, u.yaw_rad))
+
+
+def test_time_jumping_backwards_forgets_the_tracks_and_is_counted():
+    perception = SonarPerception(PerceptionParams(mount=Mount(), confirm_hits=2,
+                                                  confirm_window=3))
+    perception.poses.push(0.0, 0.0, 0.0, 0.0)
+    perception.poses.push(50.0, 0.0, 0.0, 0.0)
+    for k in range(4):
+        perception.process_scan(fan_scan([circle(1, 50.0, 0.0, 5.0)], stamp_s=20.0 + 0.5 * k))
+    assert len(perception.confirmed()) == 1
+    assert [u.action for u in perception.marker_updates()] == ['add']
+    perception.process_scan(fan_scan([circle(1, 50.0, 0.0, 5.0)], stamp_s=1.0))   # bag loop
+    assert perception.counters['time_jumps'] == 1 and perception.confirmed() == []
+    assert [(u.key, u.action) for u in perception.marker_updates()] == [('sonar/1', 'delete')]

@@ -282,8 +282,7 @@ class SonarPerception:
         p = self.params
         if self._latest_scan_s is not None and stamp_s < self._latest_scan_s - 1.0:
             self.counters['time_jumps'] += 1          # bag loop, simulator restart
-            self.tracker.clear()
-            self._published_ids.clear()
+            self.tracker.clear(report_deleted=True)   # the published ids get a DELETE
         self._latest_scan_s = stamp_s
         groups = cluster_returns(returns.xy, returns.ranges, returns.beam, beam_width_rad,
                                  cluster_distance_m=p.cluster_distance_m,

@@ -379,7 +379,13 @@ class SonarTracker:
                             t.yaw_rad, t.vx_mps, t.vy_mps, t.confirmed)
                 for tid, t in sorted(self.tracks.items()) if t.confirmed == confirmed]
 
-    def clear(self) -> None:
-        """Forget every track (ids keep counting up, so an old id is never reused)."""
+    def clear(self, *, report_deleted: bool = False) -> None:
+        """
+        Forget every track (ids keep counting up, so an old id is never reused).
+
+        :param report_deleted: report the confirmed tracks as dropped (DELETE) instead of
+            forgetting that they were published.
+        """
+        dropped = sorted(t for t, tr in self.tracks.items() if tr.confirmed)
         self.tracks.clear()
-        self._deleted.clear()
+        self._deleted = self._deleted + dropped if report_deleted else []
