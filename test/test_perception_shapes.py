@@ -2,7 +2,7 @@
 
 import math
 
-from deepc_avoidance.perception.clusters import cluster_returns
+from deepc_avoidance.perception.clusters import cluster_returns, GRAZING_BEAM_FACTOR
 from deepc_avoidance.perception.pipeline import PerceptionParams, SonarPerception
 from deepc_avoidance.perception.returns import gate_returns, Mount, scan_to_world
 from deepc_avoidance.perception.shapes import (cluster_shape, cluster_shapes, fit_circle,
@@ -121,13 +121,21 @@ def test_linking_distance_grows_with_range_times_beam_width():
     beam_width = math.radians(0.5)
     # two returns 2 beams apart at 150 m: 2.6 m apart, more than cluster_distance 2 m
     r = 150.0
+    assert GRAZING_BEAM_FACTOR >= 1.0 / math.sin(math.radians(12.0))   # grazing surfaces
     xy = np.array([[r, 0.0], [r * math.cos(2 * beam_width), r * math.sin(2 * beam_width)]])
     args = (np.array([r, r]), np.array([10, 12]))
     assert len(cluster_returns(xy, *args, beam_width, cluster_distance_m=2.0)) == 1
     assert len(cluster_returns(xy, *args, 0.0, cluster_distance_m=2.0)) == 2   # fixed: split
-    # near: 3 m apart at 10 m range is a real gap
-    near = np.array([[10.0, 0.0], [10.0, 3.0]])
+    # near: 4 m apart at 10 m range is a real gap
+    near = np.array([[10.0, 0.0], [10.0, 4.0]])
     assert len(cluster_returns(near, np.array([10.0, 10.4]), np.array([10, 11]), beam_width,
+                               cluster_distance_m=2.0)) == 2
+    # a face seen at grazing incidence: adjacent returns 7 m apart at 100 m (1 beam = 0.9 m)
+    face = np.array([[100.0, 0.0], [107.0, 0.94]])
+    assert len(cluster_returns(face, np.hypot(*face.T), np.array([5, 6]), beam_width,
+                               cluster_distance_m=2.0)) == 1
+    apart = np.array([[100.0, 0.0], [112.0, 0.94]])           # 12 m: two obstacles
+    assert len(cluster_returns(apart, np.hypot(*apart.T), np.array([5, 6]), beam_width,
                                cluster_distance_m=2.0)) == 2
     # ... and an empty sector between two obstacles is never bridged by its width
     far = np.array([[r, 0.0], [r, 1.0]])

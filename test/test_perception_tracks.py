@@ -183,3 +183,24 @@ def test_time_jumping_backwards_forgets_the_tracks_and_is_counted():
     perception.process_scan(fan_scan([circle(1, 50.0, 0.0, 5.0)], stamp_s=1.0))   # bag loop
     assert perception.counters['time_jumps'] == 1 and perception.confirmed() == []
     assert [(u.key, u.action) for u in perception.marker_updates()] == [('sonar/1', 'delete')]
+
+
+def test_a_long_rock_passed_along_its_side_is_one_track_that_covers_it():
+    # 80 m x 8 m along the track, 14 m beside it: first seen nearly end-on (its side at grazing
+    # incidence), then abeam; the shape of all that was seen covers it
+    from deepc_avoidance.sim.scenario import ObstacleSpec
+    from perception_helpers import inside, outline
+    from deepc_avoidance.perception.shapes import Shape
+    rock = ObstacleSpec(1, 220.0, 14.0, 40.0, 4.0, 0.0)
+    covered = []
+
+    def check(t, perception, updates):
+        for r in perception.confirmed():
+            shape = Shape(r.x_m, r.y_m, r.a_m, r.b_m, r.yaw_rad, 'ellipse', 0)
+            covered.append(inside(shape, outline(rock)).mean())
+
+    perception, _ = simulate([rock], duration_s=110.0, spec=SonarSpec(),
+                             params=PerceptionParams(mount=Mount(2.5, 0.0, 0.0)),
+                             pose_at=lambda t: (2.0 * t, 0.0, 0.0), every=check)
+    assert perception.tracker.counters['created'] <= 3
+    assert np.median(covered) >= 0.99 and np.percentile(covered, 25) >= 0.9

@@ -5,6 +5,9 @@ Two returns are linked when their distance is at most
 
     link = cluster_distance + LINK_BEAM_FACTOR * beam_width * range * beam_gap
 
+(``GRAZING_BEAM_FACTOR`` instead of ``LINK_BEAM_FACTOR`` for returns at most
+``GRAZING_MAX_GAP`` beams apart: a surface seen near grazing)
+
 ``beam_width`` is the scan's angle increment [rad], ``range`` the larger of the two ranges [m]
 and ``beam_gap`` the number of beams between them: neighbouring beams on a surface are
 ``range * beam_width`` apart (more on an oblique surface), so a fixed distance would split a
@@ -26,7 +29,17 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 LINK_BEAM_FACTOR = 2.0
-"""Allowed gap in units of the beam spacing at that range (oblique surfaces up to 60 deg)."""
+"""Allowed gap in units of the beam spacing at that range (surfaces up to 60 deg oblique)."""
+
+GRAZING_BEAM_FACTOR = 6.0
+"""... and, for a smooth surface, about 1 / sin(lambda) for surfaces seen down to lambda = 10
+deg from grazing (the adaptive breakpoint of Borges and Aldon, 2004). A long rock seen nearly
+end-on returns one beam every ~15 m along its side: with the factor 2 alone it fell apart
+into pieces whose centres slid along it as the vehicle passed."""
+
+GRAZING_MAX_GAP = 2
+"""... for returns at most this many beams apart (one lost beam bridged): the wider gaps of
+``MAX_BEAM_GAP`` at the grazing factor would merge neighbouring obstacles far away."""
 
 LINK_LOOKAHEAD = 3
 """A return of a fan is linked to at most this many following returns in beam order."""
@@ -37,9 +50,9 @@ two obstacles on either side of an empty sector must not be bridged by its width
 
 
 def link_distance(cluster_distance_m: float, beam_width_rad: float, range_m: np.ndarray,
-                  beam_gap: np.ndarray) -> np.ndarray:
+                  beam_gap: np.ndarray, factor: float = LINK_BEAM_FACTOR) -> np.ndarray:
     """Return the largest linking distance [m] for returns at ``range_m``, ``beam_gap`` apart."""
-    return cluster_distance_m + LINK_BEAM_FACTOR * abs(beam_width_rad) * range_m * beam_gap
+    return cluster_distance_m + factor * abs(beam_width_rad) * range_m * beam_gap
 
 
 def _fan_labels(xy: np.ndarray, ranges: np.ndarray, beam: np.ndarray, beam_width_rad: float,
@@ -60,7 +73,14 @@ def _fan_labels(xy: np.ndarray, ranges: np.ndarray, beam: np.ndarray, beam_width
         gap = np.abs(beam[step:] - beam[:-step]).astype(np.float64)
         limit = link_distance(cluster_distance_m, beam_width_rad,
                               np.maximum(ranges[step:], ranges[:-step]), gap)
-        hit = np.flatnonzero((d <= limit) & (gap <= MAX_BEAM_GAP))
+        ok = (d <= limit) & (gap <= MAX_BEAM_GAP)
+        if step <= GRAZING_MAX_GAP:
+            # a surface seen near grazing: one return every several beam spacings
+            grazing = link_distance(cluster_distance_m, beam_width_rad,
+                                    np.maximum(ranges[step:], ranges[:-step]), gap,
+                                    GRAZING_BEAM_FACTOR)
+            ok |= (d <= grazing) & (gap <= GRAZING_MAX_GAP)
+        hit = np.flatnonzero(ok)
         starts = np.bincount(hit, minlength=n + 1)
         ends = np.bincount(hit + step, minlength=n + 1)
         bridge += starts - ends              # gaps hit .. hit + step - 1 are bridged

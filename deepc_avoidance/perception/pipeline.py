@@ -134,7 +134,8 @@ class SonarPerception:
         return SonarTracker(confirm_hits=params.confirm_hits,
                             confirm_window=params.confirm_window,
                             track_memory_s=params.track_memory_s,
-                            max_obstacle_speed_mps=params.max_obstacle_speed_mps)
+                            max_obstacle_speed_mps=params.max_obstacle_speed_mps,
+                            min_radius_m=params.min_obstacle_radius_m)
 
     def set_params(self, params: PerceptionParams) -> None:
         """
@@ -151,6 +152,7 @@ class SonarPerception:
         t.confirm_hits, t.confirm_window = params.confirm_hits, params.confirm_window
         t.track_memory_s = params.track_memory_s
         t.max_obstacle_speed_mps = params.max_obstacle_speed_mps
+        t.min_radius_m = params.min_obstacle_radius_m
 
     def reset(self) -> None:
         """Forget tracks, odometry and the published set (lifecycle cleanup, time jump)."""
@@ -319,7 +321,12 @@ class SonarPerception:
         else:
             shapes, times, cut = [], np.zeros(0), []
         extraction_us = (self.clock() - start) * 1e6
-        detections = [Detection(shape, float(t), c) for shape, t, c in zip(shapes, times, cut)]
+        detections = []
+        if groups:
+            xy_sorted = returns.xy[order]
+            detections = [Detection(shape, float(t), c, xy_sorted[b:b + k], o)
+                          for shape, t, c, b, k, o in zip(shapes, times, cut, starts.tolist(),
+                                                          counts.tolist(), origin)]
         t_scan = float(returns.times.mean()) if len(returns.times) else stamp_s
         self.tracker.update(detections, coverage, max(t_scan, stamp_s))
         self._tracking_us.append((self.clock() - start) * 1e6 - extraction_us)

@@ -18,6 +18,11 @@ Tracks of sonar clusters: association, M-of-N confirmation, velocity, memory (no
   the last ``confirm_window`` scans that covered it; it is dropped as soon as that can no
   longer happen, or when not hit for ``TENTATIVE_MEMORY_S``. Isolated clutter (one return, a
   different place in the next scan) therefore never becomes a confirmed track.
+* **Bodies that are not round**: the returns of the last ``ACCUMULATED_HITS`` hits are kept
+  and the extent is the shape of all of them together (moved with the track's velocity); a
+  still one is placed at that shape's centre. Views cut by the fan's edge or the range limit
+  count as hits but give no position (their centre slides along a long body as the vehicle
+  passes and would look like motion).
 * **Velocity and position**: ``deepc_avoidance.tracking.fit_velocity`` over the track's
   detections, the estimator of the guidance's obstacle memory (one track model): least-squares
   line fits over the short, long and recent windows, shrunk by their significance. A fit
@@ -43,7 +48,7 @@ from dataclasses import dataclass, field
 import math
 from typing import Deque, Dict, List, Optional, Sequence, Tuple
 
-from deepc_avoidance.perception.shapes import Shape
+from deepc_avoidance.perception.shapes import cluster_shapes, Shape
 from deepc_avoidance.tracking import fit_velocity
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -73,6 +78,19 @@ LONG_WINDOW_S = 16.0
 """Detections older than this (before the latest) are dropped: the long fit of
 ``tracking.fit_velocity`` spans the kept history [s]."""
 
+STILL_MPS = 0.3
+"""A body that is not round and moves slower than this is placed at the centre of all that was
+seen of it (its accumulated returns) [m/s]."""
+
+ACCUMULATED_HITS = 40
+"""Hits whose returns are kept per track for the shape of a body that is not round."""
+
+ACCUMULATED_POINTS = 200
+"""At most this many accumulated returns enter that shape (evenly thinned)."""
+
+UNION_EVERY = 4
+"""That shape is recomputed every this many hits (it changes slowly)."""
+
 OCCLUSION_MARGIN_M = 2.0
 """A return this much nearer than a track's near edge on its beam shadows it [m]."""
 
@@ -90,6 +108,8 @@ class Detection:
     shape: Shape
     t_s: float
     cut: bool = False
+    points: Optional[np.ndarray] = None        # (n, 2) the cluster's returns [m]
+    origin: Optional[np.ndarray] = None        # (2,) the sonar position [m]
 
     @property
     def trusted(self) -> bool:
@@ -160,6 +180,10 @@ class Track:
     a_m: float = 0.0
     b_m: float = 0.0
     yaw_rad: float = 0.0
+    cloud: Deque[Tuple[float, np.ndarray, np.ndarray]] = field(
+        default_factory=lambda: deque(maxlen=ACCUMULATED_HITS))   # (t, points, sonar origin)
+    union: Optional[Shape] = None      # the latest shape of the accumulated returns
+    hits: int = 0
 
     def predict(self, t_s: float, max_speed_mps: float = math.inf) -> Tuple[float, float]:
         """
@@ -233,8 +257,10 @@ class SonarTracker:
     def __init__(self, *, confirm_hits: int = 3, confirm_window: int = 5,
                  track_memory_s: float = 60.0, max_obstacle_speed_mps: float = 15.0,
                  velocity_window_s: float = 5.0, recent_window_s: float = 2.0,
-                 min_velocity_span_s: float = 0.9) -> None:
+                 min_velocity_span_s: float = 0.9, min_radius_m: float = 0.5) -> None:
         """Create an empty tracker (``confirm_hits`` <= ``confirm_window``)."""
+        self.min_radius_m = float(min_radius_m)
+        self._union_due: List[Track] = []
         self.confirm_hits = int(confirm_hits)
         self.confirm_window = int(confirm_window)
         self.track_memory_s = float(track_memory_s)
@@ -290,6 +316,7 @@ class SonarTracker:
             if coverage is not None and coverage.covers(x, y, tr.b_m):
                 tr.window.append(False)
                 tr.misses_in_view += 1
+        self._accumulated_shapes()
         for di, det in enumerate(detections):
             if di not in used:
                 self._create(det)
@@ -301,6 +328,8 @@ class SonarTracker:
                       deque([s] if det.trusted else [], maxlen=EXTENT_WINDOW),
                       deque([True], maxlen=self.confirm_window),
                       det.t_s, x_m=s.x_m, y_m=s.y_m, a_m=s.a_m, b_m=s.b_m, yaw_rad=s.yaw_rad)
+        if det.points is not None and det.origin is not None:
+            track.cloud.append((det.t_s, det.points, det.origin))
         self._next_id += 1
         self.counters['created'] += 1
         self.tracks[track.track_id] = track
@@ -309,8 +338,10 @@ class SonarTracker:
     def _hit(self, track: Track, det: Detection) -> None:
         s = det.shape
         round_body = _round(track.shapes)
-        if round_body and s.kind != 'circle':
-            pass        # a round body's failed circle fit: a hit, but not a position
+        if s.kind != 'circle' and (round_body or det.cut):
+            pass        # a round body's failed circle fit, or a view cut by the fan's edge or
+            #             the range limit (its centre slides along a long body as the
+            #             vehicle passes): a hit, but not a position
         elif det.t_s <= track.history[-1][0] + 1e-6:      # same time: replace
             track.history[-1] = (track.history[-1][0], s.x_m, s.y_m)
         else:
@@ -333,11 +364,56 @@ class SonarTracker:
             x, y = s.x_m, s.y_m
         track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
         shapes = list(track.shapes) or [s]
+        if det.points is not None and det.origin is not None:
+            track.cloud.append((det.t_s, det.points, det.origin))
         if _round(shapes):                          # a circle most of the time: a round body
             shapes = [sh for sh in shapes if sh.kind == 'circle']
-        biggest = max(shapes, key=lambda sh: sh.a_m * sh.b_m)
+            biggest = max(shapes, key=lambda sh: sh.a_m * sh.b_m)
+        else:
+            biggest = max(shapes, key=lambda sh: sh.a_m * sh.b_m)
+            track.hits += 1
+            if len(track.cloud) >= 2 and track.shapes and track.hits % UNION_EVERY == 0:
+                self._union_due.append(track)      # see _accumulated_shapes
+            elif track.union is not None and track.union.a_m * track.union.b_m > \
+                    biggest.a_m * biggest.b_m:
+                biggest = track.union
         track.a_m, track.b_m, track.yaw_rad = biggest.a_m, biggest.b_m, biggest.yaw_rad
         self._check_confirmed(track)
+
+    def _accumulated_shapes(self) -> None:
+        """
+        Give the bodies hit in this scan that are not round the shape of all they showed.
+
+        A long body seen piece by piece (end-on first, then along its side as the vehicle
+        passes, the fan's edge cutting it) is covered by the union of what was seen: the
+        returns of its last ``ACCUMULATED_HITS`` hits, moved with the track's velocity to the
+        latest hit. The union's shape is used when it is at least as large (by area) as the
+        largest single shape in the window; a still body is also placed at its centre. One
+        vectorised ``cluster_shapes`` call serves every such track of the scan.
+        """
+        tracks, self._union_due = self._union_due, []
+        if not tracks:
+            return
+        clouds, origins = [], []
+        for track in tracks:
+            t_last = track.cloud[-1][0]
+            pts = np.vstack([p + (track.vx_mps * (t_last - t), track.vy_mps * (t_last - t))
+                             for t, p, _ in track.cloud])
+            if len(pts) > ACCUMULATED_POINTS:
+                pts = pts[np.linspace(0, len(pts) - 1, ACCUMULATED_POINTS).astype(int)]
+            clouds.append(pts)
+            origins.append(track.cloud[-1][2])
+        counts = np.array([len(c) for c in clouds])
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        unions = cluster_shapes(np.vstack(clouds), np.array(origins), starts, counts,
+                                min_radius_m=self.min_radius_m)
+        for track, union in zip(tracks, unions):
+            track.union = union
+            if union.a_m * union.b_m < track.a_m * track.b_m:
+                continue
+            track.a_m, track.b_m, track.yaw_rad = union.a_m, union.b_m, union.yaw_rad
+            if math.hypot(track.vx_mps, track.vy_mps) < STILL_MPS:
+                track.x_m, track.y_m = union.x_m, union.y_m   # a still body: all it showed
 
     def _check_confirmed(self, track: Track) -> None:
         if not track.confirmed and track.shapes and sum(track.window) >= self.confirm_hits:
