@@ -204,3 +204,26 @@ def test_a_long_rock_passed_along_its_side_is_one_track_that_covers_it():
                              pose_at=lambda t: (2.0 * t, 0.0, 0.0), every=check)
     assert perception.tracker.counters['created'] <= 3
     assert np.median(covered) >= 0.99 and np.percentile(covered, 25) >= 0.9
+
+
+def test_a_round_track_refits_the_centre_at_its_radius():
+    # a one-sided noisy arc: the free circle fit wanders along the line of sight, a circle of
+    # the track's radius through the same returns much less
+    from collections import deque
+    from deepc_avoidance.perception.shapes import cluster_shape
+    from deepc_avoidance.perception.tracks import refine_round_centres, Track
+    from deepc_avoidance.perception.returns import gate_returns, scan_to_world
+    free, fixed = [], []
+    for seed in range(30):
+        scan = fan_scan([circle(1, 60.0, 0.0, 8.0)], beams=128, noise_std=0.2, seed=seed)
+        ret = scan_to_world(scan, gate_returns(scan), None, Mount())
+        shape = cluster_shape(ret.xy, np.zeros(2), min_radius_m=0.5)
+        track = Track(1, deque([(0.0, 60.0, 0.0)]), deque([shape._replace(a_m=8.0, b_m=8.0)] * 3),
+                      deque([True]), 0.0)
+        (det,) = refine_round_centres([(track, Detection(shape, 1.0, False, ret.xy,
+                                                         np.zeros(2)))])
+        free.append(shape.x_m)
+        fixed.append(det.shape.x_m)
+        assert det.shape.a_m == shape.a_m                      # the extent is kept
+    assert np.std(fixed) < 0.5 * np.std(free)
+    assert abs(np.mean(fixed) - 60.0) < 0.1

@@ -91,6 +91,9 @@ ACCUMULATED_POINTS = 200
 UNION_EVERY = 4
 """That shape is recomputed every this many hits (it changes slowly)."""
 
+FIXED_RADIUS_STEPS = 3
+"""Gauss-Newton steps of the centre refit of a round track's detection."""
+
 OCCLUSION_MARGIN_M = 2.0
 """A return this much nearer than a track's near edge on its beam shadows it [m]."""
 
@@ -220,6 +223,55 @@ class TrackReport:
     confirmed: bool
 
 
+def refine_round_centres(hits: Sequence[Tuple['Track', Detection]]) -> List[Detection]:
+    """
+    Return the detections, those of round tracks with their centre refit at the track's radius.
+
+    A circle fitted to a one-sided arc places its centre along the line of sight with the
+    uncertainty of its radius (the arc's curvature): several times the range noise. A round
+    track knows its radius (the median of its circles' radii), and a circle of known radius
+    through the arc is placed within about the noise: ``FIXED_RADIUS_STEPS`` Gauss-Newton steps
+    on the two centre coordinates, all hits of the scan at once. The extents are unchanged.
+    """
+    out = [det for _, det in hits]
+    todo = [i for i, (track, det) in enumerate(hits)
+            if det.points is not None and det.shape.kind == 'circle' and len(det.points) >= 3
+            and sum(1 for sh in track.shapes if sh.kind == 'circle') >= 3
+            and _round(track.shapes)]
+    if not todo:
+        return out
+    counts = np.array([len(hits[i][1].points) for i in todo])
+    labels = np.repeat(np.arange(len(todo)), counts)
+    pts = np.vstack([hits[i][1].points for i in todo])
+    radius = np.array([float(np.median([sh.a_m for sh in hits[i][0].shapes
+                                        if sh.kind == 'circle'])) for i in todo])
+    centre = np.array([[hits[i][1].shape.x_m, hits[i][1].shape.y_m] for i in todo])
+    k = len(todo)
+    for _ in range(FIXED_RADIUS_STEPS):
+        d = pts - centre[labels]
+        dist = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+        ux, uy = d[:, 0] / dist, d[:, 1] / dist
+        res = dist - radius[labels]
+        sxx = np.bincount(labels, ux * ux, k)
+        sxy = np.bincount(labels, ux * uy, k)
+        syy = np.bincount(labels, uy * uy, k)
+        bx = np.bincount(labels, ux * res, k)       # J = -u: J^T J = sum u u^T, J^T r = -sum u r
+        by = np.bincount(labels, uy * res, k)
+        det = sxx * syy - sxy * sxy
+        ok = det > 1e-9
+        safe = np.where(ok, det, 1.0)
+        centre[:, 0] += np.where(ok, (syy * bx - sxy * by) / safe, 0.0)
+        centre[:, 1] += np.where(ok, (sxx * by - sxy * bx) / safe, 0.0)
+    for j, i in enumerate(todo):
+        x, y = float(centre[j, 0]), float(centre[j, 1])
+        old = out[i].shape
+        if math.isfinite(x) and math.isfinite(y) and math.hypot(x - old.x_m, y - old.y_m) \
+                <= old.a_m:
+            out[i] = Detection(old._replace(x_m=x, y_m=y), out[i].t_s, out[i].cut,
+                               out[i].points, out[i].origin)
+    return out
+
+
 def _round(shapes: Sequence[Shape]) -> bool:
     """Tell whether at least half of ``shapes`` (and at least one) are circles."""
     circles = sum(1 for sh in shapes if sh.kind == 'circle')
@@ -305,8 +357,9 @@ class SonarTracker:
             pairs = associate(predicted, gates, penalties, det_xy)
         hit_tracks = set()
         used = set()
-        for ti, di in pairs:
-            self._hit(tracks[ti], detections[di])
+        refined = refine_round_centres([(tracks[ti], detections[di]) for ti, di in pairs])
+        for (ti, di), det in zip(pairs, refined):
+            self._hit(tracks[ti], det)
             hit_tracks.add(ti)
             used.add(di)
         for ti, tr in enumerate(tracks):
