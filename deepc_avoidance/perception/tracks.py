@@ -234,17 +234,20 @@ def refine_round_centres(hits: Sequence[Tuple['Track', Detection]]) -> List[Dete
     on the two centre coordinates, all hits of the scan at once. The extents are unchanged.
     """
     out = [det for _, det in hits]
-    todo = [i for i, (track, det) in enumerate(hits)
-            if det.points is not None and det.shape.kind == 'circle' and len(det.points) >= 3
-            and sum(1 for sh in track.shapes if sh.kind == 'circle') >= 3
-            and _round(track.shapes)]
+    todo, radii = [], []
+    for i, (track, det) in enumerate(hits):
+        if det.points is None or det.shape.kind != 'circle' or len(det.points) < 3:
+            continue
+        circles = sorted(sh.a_m for sh in track.shapes if sh.kind == 'circle')
+        if len(circles) >= 3 and 2 * len(circles) >= len(track.shapes):
+            todo.append(i)
+            radii.append(circles[len(circles) // 2])          # the (upper) median radius
     if not todo:
         return out
     counts = np.array([len(hits[i][1].points) for i in todo])
     labels = np.repeat(np.arange(len(todo)), counts)
     pts = np.vstack([hits[i][1].points for i in todo])
-    radius = np.array([float(np.median([sh.a_m for sh in hits[i][0].shapes
-                                        if sh.kind == 'circle'])) for i in todo])
+    radius = np.array(radii)
     centre = np.array([[hits[i][1].shape.x_m, hits[i][1].shape.y_m] for i in todo])
     k = len(todo)
     for _ in range(FIXED_RADIUS_STEPS):
