@@ -13,6 +13,7 @@
     cluster_distance: 2.0         # [m] link distance + 2 x range x beam width
     min_cluster_points: 3         # [-] smaller clusters are dropped (isolated clutter)
     min_obstacle_radius: 0.5      # [m] smallest published semi-axis
+    exact_ellipse: false          # true: smallest enclosing ellipse (slow) instead of moments
     # --- tracks ---------------------------------------------------------------------------
     confirm_hits: 3               # [-] M: published after M hits ...
     confirm_window: 5             # [-] N: ... in the last N scans that covered the track

@@ -56,6 +56,9 @@ PARAMETERS: Dict[str, Tuple[Any, str, str, Optional[Tuple[float, float]]]] = {
                      (0.1, 86400.0)),
     'max_obstacle_speed': (15.0, 'association gate and velocity cap', 'm/s', (0.1, 100.0)),
     'min_obstacle_radius': (0.5, 'smallest published semi-axis', 'm', (0.01, 1000.0)),
+    'exact_ellipse': (False, 'shapes that are not circles: the smallest enclosing ellipse '
+                      '(geometry.ellipse_fit, ~0.5 ms per cluster) instead of the moment '
+                      'ellipse (closed form)', '', None),
     'mount_x': (2.5, 'sonar_frame origin on the body frame, x forward', 'm',
                 (-1000.0, 1000.0)),
     'mount_y': (0.0, 'sonar_frame origin on the body frame, y left', 'm', (-1000.0, 1000.0)),
@@ -97,7 +100,8 @@ def perception_params(values: Dict[str, Any]) -> PerceptionParams:
                     float(values['mount_yaw'])),
         world_frame=str(values['world_frame']), base_frame=str(values['base_frame']),
         sonar_frame=str(values['sonar_frame']), odom_timeout_s=float(values['odom_timeout']),
-        max_beams=int(values['max_beams']), max_points=int(values['max_points']))
+        max_beams=int(values['max_beams']), max_points=int(values['max_points']),
+        exact_ellipse=bool(values['exact_ellipse']))
 
 
 def _color(r: float, g: float, b: float, a: float) -> ColorRGBA:
