@@ -211,3 +211,20 @@ def test_any_point_cloud_is_read_or_rejected_never_crashes(data, width, step, ro
     except Rejected:
         return
     assert np.all(np.isfinite(points.xy)) and points.xy.shape[1] == 2
+
+
+def test_point_clouds_of_a_rock_become_a_confirmed_track():
+    from deepc_avoidance.perception.pipeline import PerceptionParams, SonarPerception
+    perception = SonarPerception(PerceptionParams(mount=Mount(2.5, 0.0, 0.0)))
+    perception.poses.push(0.0, 10.0, 0.0, 0.0)
+    perception.poses.push(20.0, 10.0, 0.0, 0.0)
+    phi = np.linspace(math.pi - 1.2, math.pi + 1.2, 15)   # the near arc of a 5 m rock
+    arc = [(40.0 + 5.0 * math.cos(a), 5.0 * math.sin(a), 0.0, 1.0) for a in phi]
+    for k in range(4):
+        result = perception.on_cloud_msg(cloud(arc, t_s=1.0 + 0.5 * k))
+        assert result is not None and len(result.clusters) == 1
+    (track,) = perception.confirmed()
+    # sonar frame: sonar at (12.5, 0) in the world
+    assert (track.x_m, track.y_m) == (pytest.approx(52.5, abs=0.6), pytest.approx(0.0, abs=0.6))
+    assert perception.on_cloud_msg(cloud(arc, frame='camera')) is None
+    assert perception.rejected['unknown_frame'] == 1
