@@ -1,0 +1,523 @@
+"""
+Tracks of sonar clusters: association, M-of-N confirmation, velocity, memory (no rclpy).
+
+* **Association**: each track is predicted to the scan's time with its velocity; detections
+  and tracks are paired by ``scipy.optimize.linear_sum_assignment`` on the centre distances,
+  pairs farther apart than the track's gate being forbidden. The gate is ``GATE_M`` plus the
+  larger of the two sizes plus the distance the obstacle may have moved unseen:
+  ``max_obstacle_speed`` times the time since its last hit for a track of one detection,
+  ``MANOEUVRE_MPS`` times it for a track with a velocity (two detections: their difference;
+  more: the fit), capped at ``MAX_GATE_TIME_S``. Random clutter rarely lands three times on a
+  straight line, which is what confirmation then asks of it.
+  Confirmed tracks are preferred over tentative ones by ``TENTATIVE_PENALTY_M``.
+* **Coverage**: a scan *covers* a track when the track's predicted position lies within the
+  scan's fan (bearing span and ranges) and is not shadowed by a nearer return on its beam.
+  Only covering scans count for confirmation and misses, so an obstacle outside a scanning
+  sonar's current sector, or behind another, is neither confirmed nor dropped by them.
+* **Confirmation (M of N)**: a tentative track becomes confirmed after ``confirm_hits`` hits in
+  the last ``confirm_window`` scans that covered it; it is dropped as soon as that can no
+  longer happen, or when not hit for ``TENTATIVE_MEMORY_S``. Isolated clutter (one return, a
+  different place in the next scan) therefore never becomes a confirmed track.
+* **Bodies that are not round**: the returns of the last ``ACCUMULATED_HITS`` hits are kept
+  and the extent is the shape of all of them together (moved with the track's velocity); a
+  still one is placed at that shape's centre. Views cut by the fan's edge or the range limit
+  count as hits but give no position (their centre slides along a long body as the vehicle
+  passes and would look like motion).
+* **Velocity and position**: ``deepc_avoidance.tracking.fit_velocity`` over the track's
+  detections, the estimator of the guidance's obstacle memory (one track model): least-squares
+  line fits over the short, long and recent windows, shrunk by their significance. A fit
+  faster than ``max_obstacle_speed`` restarts the history (a wrong association).
+* **Extent**: the largest (by area) shape among the last ``EXTENT_WINDOW`` hits (among their
+  circles only when at least half of them are circles: a round body whose circle fit failed
+  once on noise or clutter does not take the reflected ellipse of that scan, nor its centre
+  as a position): a shape seen
+  from one side is covered by the back-side rule of ``shapes``; as more is seen (or when the
+  one-sided views leave the window) it converges to the shape of the recent views. An
+  ellipse of a cluster cut by the range limit or the edge of the fan is not used (it may miss
+  the cut-off part): a track is confirmed only once it has a shape that is not cut.
+* **Memory**: a confirmed track is kept (and re-published) while out of view until it has not
+  been hit for ``track_memory`` seconds; it is dropped earlier when ``confirm_window``
+  successive covering scans missed it (in view and not there). Ids are stable integers from 1,
+  never reused; a dropped confirmed track is reported once for a DELETE.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+import math
+from typing import Deque, Dict, List, Optional, Sequence, Tuple
+
+from deepc_avoidance.perception.shapes import cluster_shapes, Shape
+from deepc_avoidance.tracking import fit_velocity
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+GATE_M = 3.0
+"""Gate radius at zero time and size [m] (noise of a centre estimate)."""
+
+MANOEUVRE_MPS = 3.0
+"""Speed error assumed for a track that has a velocity [m/s]."""
+
+MAX_GATE_TIME_S = 2.0
+"""The gate grows with the time since the last hit up to this long [s]."""
+
+TENTATIVE_PENALTY_M = 1.0
+"""Added to the cost of pairing a detection with a tentative track [m]."""
+
+TENTATIVE_MEMORY_S = 10.0
+"""A tentative track not hit for this long is dropped [s]."""
+
+EXTENT_WINDOW = 8
+"""Hits whose shapes are kept for the extent."""
+
+HISTORY = 64
+"""Most detections kept per track for the velocity fit."""
+
+LONG_WINDOW_S = 16.0
+"""Detections older than this (before the latest) are dropped: the long fit of
+``tracking.fit_velocity`` spans the kept history [s]."""
+
+STILL_MPS = 0.3
+"""A body that is not round and moves slower than this is placed at the centre of all that was
+seen of it (its accumulated returns) [m/s]."""
+
+ACCUMULATED_HITS = 40
+"""Hits whose returns are kept per track for the shape of a body that is not round."""
+
+ACCUMULATED_POINTS = 200
+"""At most this many accumulated returns enter that shape (evenly thinned)."""
+
+UNION_EVERY = 4
+"""That shape is recomputed every this many hits (it changes slowly)."""
+
+FIXED_RADIUS_STEPS = 3
+"""Gauss-Newton steps of the centre refit of a round track's detection."""
+
+OCCLUSION_MARGIN_M = 2.0
+"""A return this much nearer than a track's near edge on its beam shadows it [m]."""
+
+
+@dataclass(frozen=True)
+class Detection:
+    """
+    One cluster's shape at its mean measurement time ``t_s`` [s].
+
+    ``cut``: the cluster touches the edge of what the scan looked at (the range limit or the
+    first/last beam), so an ellipse from it may miss the cut-off part (a circle fitted to the
+    arc does not: the cut arc is still an arc of the circle).
+    """
+
+    shape: Shape
+    t_s: float
+    cut: bool = False
+    points: Optional[np.ndarray] = None        # (n, 2) the cluster's returns [m]
+    origin: Optional[np.ndarray] = None        # (2,) the sonar position [m]
+
+    @property
+    def trusted(self) -> bool:
+        """Tell whether the shape may be used for the extent."""
+        return not self.cut or self.shape.kind == 'circle'
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """
+    The region a scan looked at, world frame.
+
+    :ivar origin: (2,) sonar position [m] (mean over the scan).
+    :ivar bearing_lo, span: world bearing of the first beam and the (signed) angle swept to the
+        last one [rad]; span 0 with ``all_bearings`` = everything.
+    :ivar min_range, max_range: ranges looked at [m].
+    :ivar beam_bearing: (n,) world bearings of the beams, or empty (no shadow test).
+    :ivar beam_range: (n,) returned range of each beam (+inf none) [m].
+    """
+
+    origin: np.ndarray
+    bearing_lo: float
+    span: float
+    min_range: float
+    max_range: float
+    beam_bearing: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    beam_range: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    all_bearings: bool = False
+
+    def covers(self, x_m: float, y_m: float, radius_m: float) -> bool:
+        """Tell whether the scan looked at a disc (centre, radius) and it was not shadowed."""
+        dx, dy = x_m - float(self.origin[0]), y_m - float(self.origin[1])
+        dist = math.hypot(dx, dy)
+        if dist - radius_m > self.max_range or dist + radius_m < self.min_range:
+            return False
+        if dist <= radius_m:
+            return True
+        bearing = math.atan2(dy, dx)
+        if not self.all_bearings:
+            rel = (bearing - self.bearing_lo) if self.span >= 0.0 else (self.bearing_lo - bearing)
+            rel = (rel + math.pi) % (2.0 * math.pi) - math.pi
+            width = abs(self.span)
+            if rel < 0.0 or rel > width:
+                return False
+        if len(self.beam_bearing):
+            diff = np.abs(np.angle(np.exp(1j * (self.beam_bearing - bearing))))
+            nearest = int(np.argmin(diff))
+            if self.beam_range[nearest] < dist - radius_m - OCCLUSION_MARGIN_M:
+                return False
+        return True
+
+
+@dataclass
+class Track:
+    """State of one track (see the module docstring)."""
+
+    track_id: int
+    history: Deque[Tuple[float, float, float]]
+    shapes: Deque[Shape]
+    window: Deque[bool]
+    last_hit_s: float
+    confirmed: bool = False
+    misses_in_view: int = 0
+    x_m: float = 0.0
+    y_m: float = 0.0
+    vx_mps: float = 0.0
+    vy_mps: float = 0.0
+    a_m: float = 0.0
+    b_m: float = 0.0
+    yaw_rad: float = 0.0
+    cloud: Deque[Tuple[float, np.ndarray, np.ndarray]] = field(
+        default_factory=lambda: deque(maxlen=ACCUMULATED_HITS))   # (t, points, sonar origin)
+    union: Optional[Shape] = None      # the latest shape of the accumulated returns
+    hits: int = 0
+
+    def predict(self, t_s: float, max_speed_mps: float = math.inf) -> Tuple[float, float]:
+        """
+        Return the position predicted at ``t_s`` [m].
+
+        With the track's velocity, or, for a track of two detections (no fitted velocity
+        yet), with their difference (capped at ``max_speed_mps``).
+        """
+        dt = max(0.0, t_s - self.history[-1][0])
+        vx, vy = self.vx_mps, self.vy_mps
+        if len(self.history) == 2:
+            (t0, x0, y0), (t1, x1, y1) = self.history
+            if t1 - t0 > 1e-6:
+                vx, vy = (x1 - x0) / (t1 - t0), (y1 - y0) / (t1 - t0)
+                speed = math.hypot(vx, vy)
+                if speed > max_speed_mps:
+                    vx, vy = vx * max_speed_mps / speed, vy * max_speed_mps / speed
+        return self.x_m + vx * dt, self.y_m + vy * dt
+
+
+@dataclass(frozen=True)
+class TrackReport:
+    """A track as published: world frame, position at the latest hit ``stamp_s``."""
+
+    track_id: int
+    stamp_s: float
+    x_m: float
+    y_m: float
+    a_m: float
+    b_m: float
+    yaw_rad: float
+    vx_mps: float
+    vy_mps: float
+    confirmed: bool
+
+
+def refine_round_centres(hits: Sequence[Tuple['Track', Detection]]) -> List[Detection]:
+    """
+    Return the detections, those of round tracks with their centre refit at the track's radius.
+
+    A circle fitted to a one-sided arc places its centre along the line of sight with the
+    uncertainty of its radius (the arc's curvature): several times the range noise. A round
+    track knows its radius (the median of its circles' radii), and a circle of known radius
+    through the arc is placed within about the noise: ``FIXED_RADIUS_STEPS`` Gauss-Newton steps
+    on the two centre coordinates, all hits of the scan at once. The extents are unchanged.
+    """
+    out = [det for _, det in hits]
+    todo, radii = [], []
+    for i, (track, det) in enumerate(hits):
+        if det.points is None or det.shape.kind != 'circle' or len(det.points) < 3:
+            continue
+        circles = sorted(sh.a_m for sh in track.shapes if sh.kind == 'circle')
+        if len(circles) >= 3 and 2 * len(circles) >= len(track.shapes):
+            todo.append(i)
+            radii.append(circles[len(circles) // 2])          # the (upper) median radius
+    if not todo:
+        return out
+    counts = np.array([len(hits[i][1].points) for i in todo])
+    labels = np.repeat(np.arange(len(todo)), counts)
+    pts = np.vstack([hits[i][1].points for i in todo])
+    radius = np.array(radii)
+    centre = np.array([[hits[i][1].shape.x_m, hits[i][1].shape.y_m] for i in todo])
+    k = len(todo)
+    for _ in range(FIXED_RADIUS_STEPS):
+        d = pts - centre[labels]
+        dist = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+        ux, uy = d[:, 0] / dist, d[:, 1] / dist
+        res = dist - radius[labels]
+        sxx = np.bincount(labels, ux * ux, k)
+        sxy = np.bincount(labels, ux * uy, k)
+        syy = np.bincount(labels, uy * uy, k)
+        bx = np.bincount(labels, ux * res, k)       # J = -u: J^T J = sum u u^T, J^T r = -sum u r
+        by = np.bincount(labels, uy * res, k)
+        det = sxx * syy - sxy * sxy
+        ok = det > 1e-9
+        safe = np.where(ok, det, 1.0)
+        centre[:, 0] += np.where(ok, (syy * bx - sxy * by) / safe, 0.0)
+        centre[:, 1] += np.where(ok, (sxx * by - sxy * bx) / safe, 0.0)
+    for j, i in enumerate(todo):
+        x, y = float(centre[j, 0]), float(centre[j, 1])
+        old = out[i].shape
+        if math.isfinite(x) and math.isfinite(y) and math.hypot(x - old.x_m, y - old.y_m) \
+                <= old.a_m:
+            out[i] = Detection(old._replace(x_m=x, y_m=y), out[i].t_s, out[i].cut,
+                               out[i].points, out[i].origin)
+    return out
+
+
+def _round(shapes: Sequence[Shape]) -> bool:
+    """Tell whether at least half of ``shapes`` (and at least one) are circles."""
+    circles = sum(1 for sh in shapes if sh.kind == 'circle')
+    return circles > 0 and 2 * circles >= len(shapes)
+
+
+def associate(predicted: np.ndarray, gates: np.ndarray, penalties: np.ndarray,
+              detections: np.ndarray) -> List[Tuple[int, int]]:
+    """
+    Pair tracks with detections (optimal assignment, gated).
+
+    :param predicted: (m, 2) predicted track positions [m].
+    :param gates: (m,) largest allowed distance per track [m] (may be per pair: (m, n)).
+    :param penalties: (m,) cost added for each track [m].
+    :param detections: (n, 2) detection centres [m].
+    :return: (track index, detection index) pairs, each within its gate.
+    """
+    if len(predicted) == 0 or len(detections) == 0:
+        return []
+    d = np.hypot(predicted[:, None, 0] - detections[None, :, 0],
+                 predicted[:, None, 1] - detections[None, :, 1])
+    gate = gates if np.ndim(gates) == 2 else np.asarray(gates)[:, None]
+    allowed = d <= gate
+    if not allowed.any():
+        return []
+    big = 1e9
+    cost = np.where(allowed, d + np.asarray(penalties)[:, None], big)
+    rows, cols = linear_sum_assignment(cost)
+    return [(int(i), int(j)) for i, j in zip(rows, cols) if allowed[i, j]]
+
+
+class SonarTracker:
+    """Tracks of sonar clusters (see the module docstring)."""
+
+    def __init__(self, *, confirm_hits: int = 3, confirm_window: int = 5,
+                 track_memory_s: float = 60.0, max_obstacle_speed_mps: float = 15.0,
+                 velocity_window_s: float = 5.0, recent_window_s: float = 2.0,
+                 min_velocity_span_s: float = 0.9, min_radius_m: float = 0.5) -> None:
+        """Create an empty tracker (``confirm_hits`` <= ``confirm_window``)."""
+        self.min_radius_m = float(min_radius_m)
+        self._union_due: List[Track] = []
+        self.confirm_hits = int(confirm_hits)
+        self.confirm_window = int(confirm_window)
+        self.track_memory_s = float(track_memory_s)
+        self.max_obstacle_speed_mps = float(max_obstacle_speed_mps)
+        self.velocity_window_s = float(velocity_window_s)
+        self.recent_window_s = float(recent_window_s)
+        self.min_velocity_span_s = float(min_velocity_span_s)
+        self.tracks: Dict[int, Track] = {}
+        self._next_id = 1
+        self._deleted: List[int] = []
+        self.counters: Dict[str, int] = {'confirmed': 0, 'dropped': 0, 'velocity_jump': 0,
+                                         'created': 0}
+
+    # -- one scan ---------------------------------------------------------------------------
+
+    def update(self, detections: Sequence[Detection], coverage: Optional[Coverage],
+               t_s: float) -> None:
+        """
+        Take the detections of one scan.
+
+        :param detections: the clusters' shapes and times.
+        :param coverage: what the scan looked at (None: nothing is counted as a miss).
+        :param t_s: the scan's (mean) time [s].
+        """
+        ids = list(self.tracks)
+        tracks = [self.tracks[i] for i in ids]
+        det_xy = np.array([[d.shape.x_m, d.shape.y_m] for d in detections]).reshape(-1, 2)
+        pairs: List[Tuple[int, int]] = []
+        if tracks and len(detections):
+            predicted = np.array([tr.predict(t_s, self.max_obstacle_speed_mps)
+                                  for tr in tracks])
+            sizes = np.array([tr.a_m for tr in tracks])
+            det_sizes = np.array([d.shape.a_m for d in detections])
+            unseen = np.array([min(MAX_GATE_TIME_S, max(0.0, t_s - tr.last_hit_s))
+                               for tr in tracks])
+            speed = np.array([MANOEUVRE_MPS if len(tr.history) >= 2
+                              else self.max_obstacle_speed_mps for tr in tracks])
+            gates = (GATE_M + np.maximum(sizes[:, None], det_sizes[None, :])
+                     + (speed * np.maximum(unseen, 0.5))[:, None])
+            penalties = np.array([0.0 if tr.confirmed else TENTATIVE_PENALTY_M
+                                  for tr in tracks])
+            pairs = associate(predicted, gates, penalties, det_xy)
+        hit_tracks = set()
+        used = set()
+        refined = refine_round_centres([(tracks[ti], detections[di]) for ti, di in pairs])
+        for (ti, di), det in zip(pairs, refined):
+            self._hit(tracks[ti], det)
+            hit_tracks.add(ti)
+            used.add(di)
+        for ti, tr in enumerate(tracks):
+            if ti in hit_tracks:
+                continue
+            x, y = tr.predict(t_s)
+            if coverage is not None and coverage.covers(x, y, tr.b_m):
+                tr.window.append(False)
+                tr.misses_in_view += 1
+        self._accumulated_shapes()
+        for di, det in enumerate(detections):
+            if di not in used:
+                self._create(det)
+        self._prune(t_s)
+
+    def _create(self, det: Detection) -> None:
+        s = det.shape
+        track = Track(self._next_id, deque([(det.t_s, s.x_m, s.y_m)], maxlen=HISTORY),
+                      deque([s] if det.trusted else [], maxlen=EXTENT_WINDOW),
+                      deque([True], maxlen=self.confirm_window),
+                      det.t_s, x_m=s.x_m, y_m=s.y_m, a_m=s.a_m, b_m=s.b_m, yaw_rad=s.yaw_rad)
+        if det.points is not None and det.origin is not None:
+            track.cloud.append((det.t_s, det.points, det.origin))
+        self._next_id += 1
+        self.counters['created'] += 1
+        self.tracks[track.track_id] = track
+        self._check_confirmed(track)
+
+    def _hit(self, track: Track, det: Detection) -> None:
+        s = det.shape
+        round_body = _round(track.shapes)
+        if s.kind != 'circle' and (round_body or det.cut):
+            pass        # a round body's failed circle fit, or a view cut by the fan's edge or
+            #             the range limit (its centre slides along a long body as the
+            #             vehicle passes): a hit, but not a position
+        elif det.t_s <= track.history[-1][0] + 1e-6:      # same time: replace
+            track.history[-1] = (track.history[-1][0], s.x_m, s.y_m)
+        else:
+            track.history.append((det.t_s, s.x_m, s.y_m))
+        while len(track.history) > 2 and track.history[0][0] < det.t_s - LONG_WINDOW_S:
+            track.history.popleft()
+        if det.trusted:
+            track.shapes.append(s)
+        track.window.append(True)
+        track.misses_in_view = 0
+        track.last_hit_s = max(track.last_hit_s, det.t_s)
+        vx, vy, raw, x, y = fit_velocity(track.history, velocity_window_s=self.velocity_window_s,
+                                         recent_window_s=self.recent_window_s,
+                                         min_span_s=self.min_velocity_span_s)
+        if raw > self.max_obstacle_speed_mps:
+            self.counters['velocity_jump'] += 1
+            track.history.clear()
+            track.history.append((det.t_s, s.x_m, s.y_m))
+            vx = vy = 0.0
+            x, y = s.x_m, s.y_m
+        track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
+        shapes = list(track.shapes) or [s]
+        if det.points is not None and det.origin is not None:
+            track.cloud.append((det.t_s, det.points, det.origin))
+        if _round(shapes):                          # a circle most of the time: a round body
+            shapes = [sh for sh in shapes if sh.kind == 'circle']
+            biggest = max(shapes, key=lambda sh: sh.a_m * sh.b_m)
+        else:
+            biggest = max(shapes, key=lambda sh: sh.a_m * sh.b_m)
+            track.hits += 1
+            if len(track.cloud) >= 2 and track.shapes and track.hits % UNION_EVERY == 0:
+                self._union_due.append(track)      # see _accumulated_shapes
+            elif track.union is not None and track.union.a_m * track.union.b_m > \
+                    biggest.a_m * biggest.b_m:
+                biggest = track.union
+        track.a_m, track.b_m, track.yaw_rad = biggest.a_m, biggest.b_m, biggest.yaw_rad
+        self._check_confirmed(track)
+
+    def _accumulated_shapes(self) -> None:
+        """
+        Give the bodies hit in this scan that are not round the shape of all they showed.
+
+        A long body seen piece by piece (end-on first, then along its side as the vehicle
+        passes, the fan's edge cutting it) is covered by the union of what was seen: the
+        returns of its last ``ACCUMULATED_HITS`` hits, moved with the track's velocity to the
+        latest hit. The union's shape is used when it is at least as large (by area) as the
+        largest single shape in the window; a still body is also placed at its centre. One
+        vectorised ``cluster_shapes`` call serves every such track of the scan.
+        """
+        tracks, self._union_due = self._union_due, []
+        if not tracks:
+            return
+        clouds, origins = [], []
+        for track in tracks:
+            t_last = track.cloud[-1][0]
+            pts = np.vstack([p + (track.vx_mps * (t_last - t), track.vy_mps * (t_last - t))
+                             for t, p, _ in track.cloud])
+            if len(pts) > ACCUMULATED_POINTS:
+                pts = pts[np.linspace(0, len(pts) - 1, ACCUMULATED_POINTS).astype(int)]
+            clouds.append(pts)
+            origins.append(track.cloud[-1][2])
+        counts = np.array([len(c) for c in clouds])
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        unions = cluster_shapes(np.vstack(clouds), np.array(origins), starts, counts,
+                                min_radius_m=self.min_radius_m)
+        for track, union in zip(tracks, unions):
+            track.union = union
+            if union.a_m * union.b_m < track.a_m * track.b_m:
+                continue
+            track.a_m, track.b_m, track.yaw_rad = union.a_m, union.b_m, union.yaw_rad
+            if math.hypot(track.vx_mps, track.vy_mps) < STILL_MPS:
+                track.x_m, track.y_m = union.x_m, union.y_m   # a still body: all it showed
+
+    def _check_confirmed(self, track: Track) -> None:
+        if not track.confirmed and track.shapes and sum(track.window) >= self.confirm_hits:
+            track.confirmed = True
+            self.counters['confirmed'] += 1
+
+    def _prune(self, now_s: float) -> None:
+        drop = []
+        for tid, tr in self.tracks.items():
+            age = now_s - tr.last_hit_s
+            if tr.confirmed:
+                if age > self.track_memory_s or tr.misses_in_view >= self.confirm_window:
+                    drop.append(tid)
+            else:
+                hits = sum(tr.window)
+                if hits + (self.confirm_window - len(tr.window)) < self.confirm_hits or \
+                        age > min(TENTATIVE_MEMORY_S, self.track_memory_s):
+                    drop.append(tid)
+        for tid in drop:
+            tr = self.tracks.pop(tid)
+            if tr.confirmed:
+                self._deleted.append(tid)
+                self.counters['dropped'] += 1
+
+    # -- output -----------------------------------------------------------------------------
+
+    def expire(self, now_s: float) -> None:
+        """Drop the tracks whose memory ran out at ``now_s`` (the caller's clock)."""
+        self._prune(now_s)
+
+    def take_deleted(self) -> List[int]:
+        """Return (and forget) the ids of the confirmed tracks dropped since the last call."""
+        out, self._deleted = self._deleted, []
+        return out
+
+    def reports(self, *, confirmed: bool = True) -> List[TrackReport]:
+        """Return the confirmed (or the tentative) tracks, by id."""
+        return [TrackReport(t.track_id, t.history[-1][0], t.x_m, t.y_m, t.a_m, t.b_m,
+                            t.yaw_rad, t.vx_mps, t.vy_mps, t.confirmed)
+                for tid, t in sorted(self.tracks.items()) if t.confirmed == confirmed]
+
+    def clear(self, *, report_deleted: bool = False) -> None:
+        """
+        Forget every track (ids keep counting up, so an old id is never reused).
+
+        :param report_deleted: report the confirmed tracks as dropped (DELETE) instead of
+            forgetting that they were published.
+        """
+        dropped = sorted(t for t, tr in self.tracks.items() if tr.confirmed)
+        self.tracks.clear()
+        self._deleted = self._deleted + dropped if report_deleted else []
