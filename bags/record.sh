@@ -8,7 +8,8 @@
 # closed_loop gave the node are written to bags/<name>.params.yaml, and the new bag must pass
 # `replay --compare` before it replaces the old one. Nothing is replaced when a step fails.
 # Environment: ROS_DOMAIN_ID (default 57), RTF (real-time factor, default 5), BIN (directory
-# of the installed executables, default install/deepc_avoidance/lib/deepc_avoidance).
+# of the installed executables, default install/deepc_avoidance/lib/deepc_avoidance), ONLY
+# (record only the bags named in it, e.g. ONLY=crossing_mover).
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
@@ -23,6 +24,14 @@ BAGS=(
   "strong_cross_current config/scenarios/strong_cross_current.yaml geometric"
   "two_overlapping      config/scenarios/two_overlapping.yaml      geometric"
 )
+if [ -n "${ONLY:-}" ]; then
+  kept=()
+  for entry in "${BAGS[@]}"; do
+    read -r name _ <<<"$entry"
+    [[ " $ONLY " == *" $name "* ]] && kept+=("$entry")
+  done
+  BAGS=("${kept[@]}")
+fi
 
 work=$(mktemp -d bags/.record.XXXXXX)
 trap 'rm -rf "$work"' EXIT

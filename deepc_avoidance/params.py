@@ -115,8 +115,12 @@ SIM_VEHICLE: Tuple[Param, ...] = (
     Param('odom_rate_hz', 20.0, 'odometry rate (at most 1 / sim_dt)', 'Hz', (0.1, 1000.0)),
     Param('current_rate_hz', 1.0, 'current rate', 'Hz', (0.01, 100.0)),
     Param('obstacles_frame', 'world', 'frame of the sonar markers: world or body'),
+    Param('sensor', '', 'what the sonar publishes: markers (obstacles), scan (sonar/scan, raw '
+          'LaserScan for sonar_obstacles), both; "" = the sonar.output of the scenario'),
     Param('world_frame', 'map', 'world frame id (ENU)'),
     Param('base_frame', 'base_link', 'body frame id (x forward, y left)'),
+    Param('sonar_frame', 'sonar_link', 'frame id of sonar/scan (mounted at sonar.mount of the '
+          'scenario)'),
     Param('seed', 0, 'seed of the sonar noise and dropouts', '', (0, 2 ** 31 - 1)),
     Param('setpoint_timeout', 1.0, 'setpoints older than this: hold the course, no '
           'feed-forward', 's', (0.01, 100.0)),
@@ -131,6 +135,43 @@ SIM_VEHICLE: Tuple[Param, ...] = (
           '(0: none)', 's', (0.0, 600.0)),
 )
 """Parameters of sim_vehicle (INTERFACE.md), in declaration and ``--help`` order."""
+
+SONAR_OBSTACLES: Tuple[Param, ...] = (
+    Param('min_range', 1.0, 'returns nearer than this are ignored', 'm', (0.0, 100000.0)),
+    Param('max_range', 200.0, 'returns farther than this are ignored', 'm', (0.01, 100000.0)),
+    Param('min_intensity', 0.0, 'returns weaker than this are ignored (scans with intensities)',
+          '', (-1.0e9, 1.0e9)),
+    Param('cluster_distance', 2.0, 'returns closer than this plus 2 x range x beam width are one '
+          'cluster', 'm', (0.01, 1000.0)),
+    Param('min_cluster_points', 3, 'smaller clusters are dropped (clutter)', '', (1, 100000)),
+    Param('confirm_hits', 3, 'M: a track is published after M hits ...', '', (1, 1000)),
+    Param('confirm_window', 5, 'N: ... in its last N scans that covered it', '', (1, 1000)),
+    Param('track_memory', 60.0, 'a confirmed track not hit for this long is dropped (DELETE)',
+          's', (0.1, 86400.0)),
+    Param('max_obstacle_speed', 15.0, 'association gate and velocity cap', 'm/s', (0.1, 100.0)),
+    Param('min_obstacle_radius', 0.5, 'smallest published semi-axis', 'm', (0.01, 1000.0)),
+    Param('exact_ellipse', False, 'shapes that are not circles: the smallest enclosing ellipse '
+          '(geometry.ellipse_fit, ~0.5 ms per cluster) instead of the moment ellipse (closed '
+          'form)', '', None),
+    Param('mount_x', 2.5, 'sonar_frame origin on the body frame, x forward',
+          'm', (-1000.0, 1000.0)),
+    Param('mount_y', 0.0, 'sonar_frame origin on the body frame, y left', 'm', (-1000.0, 1000.0)),
+    Param('mount_yaw', 0.0, 'sonar_frame yaw on the body frame', 'rad', (-math.pi, math.pi)),
+    Param('world_frame', 'map', 'world frame id (ENU); the obstacles are published in it',
+          '', None),
+    Param('base_frame', 'base_link', 'body frame id (x forward, y left)', '', None),
+    Param('sonar_frame', 'sonar_link', 'sonar frame id, mounted at mount_x/y/yaw', '', None),
+    Param('odom_timeout', 1.0, 'a beam farther than this in time from the odometry is not placed',
+          's', (0.01, 3600.0)),
+    Param('max_beams', 20000, 'larger LaserScans are rejected', '', (1, 1e+06)),
+    Param('max_points', 100000, 'larger PointCloud2s are rejected', '', (1, 1e+07)),
+    Param('publish_period', 0.5, 'the obstacle list is re-sent at least this often without scans',
+          's', (0.01, 60.0)),
+    Param('diagnostics_period', 1.0, 'period of /diagnostics', 's', (0.1, 60.0)),
+    Param('autostart', True, 'configure and activate at start (false: wait for a lifecycle '
+          'manager)', '', None),
+)
+"""Parameters of sonar_obstacles (INTERFACE.md), in declaration and ``--help`` order."""
 
 GUIDANCE_NODE_BY_NAME: Dict[str, Param] = {p.name: p for p in GUIDANCE_NODE}
 

@@ -200,3 +200,20 @@ def test_deleteall_publisher_flies_like_an_add_only_one_over_dds(tmp_path, vy_mp
     # with the velocities lost (the defect) the clearance fell from 12.5 to 7.0 m at 1.0 m/s
     # and from 7.4 to 3.3 m at 1.2 m/s offline.
     assert abs(rows['add']['min_clearance'] - rows['deleteall']['min_clearance']) <= 0.5, rows
+
+
+@pytest.mark.integration
+def test_closed_loop_with_raw_scans_runs_three_processes_and_reaches_the_goal(tmp_path):
+    """--sensor scan: sim_vehicle publishes LaserScans, sonar_obstacles makes the list."""
+    path = os.path.join(SCENARIOS, 'scan_crossing_mover.yaml')
+    scenario = load_scenario(path)
+    summary = tmp_path / 'summary.json'
+    bag = tmp_path / 'bag'
+    proc = _closed_loop(['--scenario', path, '--sensor', 'scan', '--summary', str(summary),
+                         '--record', str(bag), '--real-time-factor', '20'], 49)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    row = json.loads(summary.read_text())
+    assert row['reached'] and not row['collision'], row
+    assert row['min_clearance'] > scenario.vehicle.length / 2.0
+    _, topics = _bag_turn_rates(str(bag))
+    assert {'/sonar/scan', '/obstacles', '/guidance/turn_rate'} <= topics

@@ -95,3 +95,16 @@ def test_deleteall_and_add_only_publishers_fly_the_same_run(name, frame):
     assert max(abs(p - q) for p, q in zip(a.x_m + a.y_m, b.x_m + b.y_m)) < 1e-6
     assert (a.row['reached'], a.row['collision']) == (b.row['reached'], b.row['collision'])
     assert b.row['min_clearance'] == pytest.approx(a.row['min_clearance'], abs=1e-6)
+
+
+def test_raw_scans_through_the_perception_core_fly_the_crossing_mover():
+    """--sensor scan: beam casting + sonar_obstacles core in the loop, same guidance."""
+    s = _load('scan_crossing_mover')
+    r = run_offline(s, 'geometric', sensor='scan')
+    assert r.row['reached'] and not r.row['collision'], r.row
+    assert r.row['min_clearance'] > s.vehicle.length / 2.0 + 2.0 * s.vehicle.length / 2.0
+    assert r.detections > 100                 # confirmed tracks re-sent every scan
+    markers = run_offline(s, 'geometric', sensor='markers')
+    assert markers.detections != r.detections  # a different sensor really was in the loop
+    with pytest.raises(ValueError, match='sensor'):
+        run_offline(s, 'geometric', sensor='sonar')

@@ -65,6 +65,7 @@ from deepc_avoidance.evaluation.tables import (failure_lines, markdown_table, su
                                                summary_cells, table_cells, text_table)
 from deepc_avoidance.evaluation.tasks import (library_files, run_tasks, suite_tasks,
                                               with_turn_rate)
+from deepc_avoidance.sim.runner import SENSORS
 from deepc_avoidance.sim.scenario import load_scenario, Scenario, ScenarioError
 from deepc_avoidance.types import BENCHMARK_METHODS
 
@@ -96,6 +97,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help='add N random scenarios of seeds S .. S+N-1 (scenario_gen)')
     p.add_argument('--seed', type=non_negative_int, default=0, metavar='S',
                    help='first seed of --random (default 0)')
+    p.add_argument('--sensor', choices=SENSORS, default=None,
+                   help='markers: the obstacle-list sonar; scan: the raw-scan sonar model and '
+                        'the sonar_obstacles core in the loop (default: scan for the scenarios '
+                        'whose sonar.output is scan)')
     p.add_argument('--traps', action='store_true',
                    help='with --random: dead ends (U walls, cups of rocks; scenario_gen traps, '
                         'named trap_<seed>) instead of the ordinary random scenarios')
@@ -189,7 +194,8 @@ def _suite(args: argparse.Namespace, methods: List[str], scenarios: List[Scenari
         sources += list(range(args.seed, args.seed + args.random))
     plotted = min(len(sources), MAX_PLOTTED_SCENARIOS) if args.plot else 0
     tasks = suite_tasks(sources, methods, turn_rate_radps=args.vehicle_turn_rate,
-                        max_time_s=args.max_time, plotted=plotted, traps=args.traps)
+                        max_time_s=args.max_time, plotted=plotted, traps=args.traps,
+                        sensor=args.sensor)
     results = run_tasks(tasks, args.workers,
                         progress=None if args.no_progress else _progress_bar)
     rows = [r for r, _ in results]

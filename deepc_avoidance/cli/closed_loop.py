@@ -63,6 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--real-time-factor', type=float_within(0.01, 1000.0), default=DEFAULT_RTF,
                    metavar='X', help=f'simulated seconds per wall second '
                                      f'(default: {DEFAULT_RTF:g})')
+    p.add_argument('--sensor', choices=('markers', 'scan'), default=None,
+                   help='markers: sim_vehicle publishes the obstacle list; scan: it publishes '
+                        'raw LaserScans and sonar_obstacles runs as a third process (default: '
+                        'scan if the sonar.output of the scenario is scan)')
     return p
 
 

@@ -49,6 +49,8 @@ class Task:
     :ivar max_time_s: override of the scenario's ``max_time`` [s] (None: the scenario's).
     :ivar keep_trajectory: return the trajectory too (for the plots).
     :ivar traps: a seed draws a dead end (``scenario_gen.generate_trap_scenario``).
+    :ivar sensor: ``markers`` or ``scan`` (raw scans through the ``sonar_obstacles`` core);
+        None: the scenario's own (``sim.runner.sensor_of``).
     """
 
     index: int
@@ -58,6 +60,7 @@ class Task:
     max_time_s: Optional[float] = None
     keep_trajectory: bool = False
     traps: bool = False
+    sensor: Optional[str] = None
 
 
 Outcome = Tuple[Dict[str, Any], Optional[Dict[str, Any]]]
@@ -113,7 +116,8 @@ def run_task(task: Task) -> Tuple[int, Dict[str, Any], Optional[Dict[str, Any]]]
     scenario = with_turn_rate(scenario, task.turn_rate_radps)
     method = task.method
     try:
-        result = run_offline(scenario, method, seed=seed or 0, max_time_s=task.max_time_s)
+        result = run_offline(scenario, method, seed=seed or 0, max_time_s=task.max_time_s,
+                             sensor=task.sensor)
     except Exception as e:  # noqa: B902 (a crashing run is a result: listed, exit status 1)
         row = _empty_row(scenario, method)
         row.update(seed=seed, max_turn_rate=scenario.vehicle.max_turn_rate, as_expected=False,
@@ -157,7 +161,8 @@ def run_tasks(tasks: Sequence[Task], workers: int, *,
 
 def suite_tasks(sources: Sequence[Union[Scenario, int]], methods: Sequence[str], *,
                 turn_rate_radps: Optional[float] = None, max_time_s: Optional[float] = None,
-                plotted: int = 0, traps: bool = False) -> List[Task]:
+                plotted: int = 0, traps: bool = False,
+                sensor: Optional[str] = None) -> List[Task]:
     """Return the tasks of every (source, method) pair; the first ``plotted`` keep paths.
 
     ``traps``: the seeds among the sources draw dead ends instead of ordinary scenarios.
@@ -166,5 +171,5 @@ def suite_tasks(sources: Sequence[Union[Scenario, int]], methods: Sequence[str],
     for si, src in enumerate(sources):
         for m in methods:
             tasks.append(Task(len(tasks), src, m, turn_rate_radps, max_time_s, si < plotted,
-                              traps))
+                              traps, sensor))
     return tasks

@@ -27,6 +27,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
@@ -43,6 +44,7 @@ CONTRACT_TOPICS: Tuple[Tuple[str, Any, str], ...] = (
     ('/diagnostics', DiagnosticArray, 'diagnostic_msgs/msg/DiagnosticArray'),
     ('/clock', Clock, 'rosgraph_msgs/msg/Clock'),
     ('sim/truth', MarkerArray, 'visualization_msgs/msg/MarkerArray'),
+    ('sonar/scan', LaserScan, 'sensor_msgs/msg/LaserScan'),
 )
 """(relative or absolute topic name, rclpy message class, ROS 2 type name) of every topic."""
 

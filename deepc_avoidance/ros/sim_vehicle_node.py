@@ -11,7 +11,11 @@ the latest ``guidance/course`` with ``guidance/turn_rate`` as feed-forward, and 
   ground and yaw rate) in ``base_frame`` (REP-105);
 - ``obstacles`` (visualization_msgs/MarkerArray): the sonar's detections at its rate (ns
   ``sonar``, id = scenario id, CYLINDER, lifetime 0) in ``world_frame`` or ``base_frame``
-  (parameter ``obstacles_frame``: ``world`` or ``body``);
+  (parameter ``obstacles_frame``: ``world`` or ``body``), unless the sonar publishes raw scans
+  only (parameter ``sensor`` or the scenario's ``sonar.output``: ``scan``);
+- ``sonar/scan`` (sensor_msgs/LaserScan in ``sonar_frame``, with ``sensor`` / ``sonar.output``
+  ``scan`` or ``both``): the beam-casting sonar of ``sim/beams.py`` (noise, dropouts, clutter,
+  sector or scanning mode), for ``sonar_obstacles``;
 - ``current`` (geometry_msgs/TwistStamped, ``current_rate_hz``): the true sea current;
 - ``goal_pose`` (geometry_msgs/PoseStamped, reliable; 4 Hz of sim time until setpoints arrive,
   then every 10 s for late joiners);
@@ -51,16 +55,19 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 from . import messages, node_params
 from .messages import time_from_s
+from .scan_messages import laser_scan_msg
 from .. import diagnostics
 from ..atomic import write_json_atomic
 from ..params import SIM_VEHICLE
 from ..sim.metrics import format_row
-from ..sim.scenario import load_scenario, Scenario, ScenarioError
+from ..sim.scan_sensor import ScanSource
+from ..sim.scenario import load_scenario, Scenario, ScenarioError, SONAR_OUTPUTS
 from ..sim.sonar import marker_fields, truth_marker_fields
 from ..sim.stepper import SimStepper
 
@@ -92,6 +99,12 @@ class SimVehicleNode(Node):
         self.rtf = float(p['real_time_factor'])
         self.sim = SimStepper(self.scenario, dt_s=self.dt_s, seed=int(p['seed']),
                               watch_collisions=True)
+        self.output = p['sensor'] or self.scenario.sonar.output
+        if self.output not in SONAR_OUTPUTS:
+            raise ConfigError(f'parameter sensor must be one of {", ".join(SONAR_OUTPUTS)} or '
+                              f'"" (got {self.output!r})')
+        self.scan = (ScanSource(self.scenario.sonar, seed=int(p['seed']))
+                     if self.output in ('scan', 'both') else None)
         self.odom_every = max(1, int(round(1.0 / (p['odom_rate_hz'] * self.dt_s))))
         self.current_every = max(1, int(round(1.0 / (p['current_rate_hz'] * self.dt_s))))
         self.second_every = max(1, int(round(1.0 / self.dt_s)))
@@ -117,6 +130,8 @@ class SimVehicleNode(Node):
         self.pub_current = self.create_publisher(TwistStamped, 'current', reliable)
         self.pub_goal = self.create_publisher(PoseStamped, 'goal_pose', reliable)
         self.pub_truth = self.create_publisher(MarkerArray, 'sim/truth', reliable)
+        self.pub_scan = (self.create_publisher(LaserScan, 'sonar/scan', reliable)
+                         if self.scan is not None else None)
         self.create_subscription(Float64, 'guidance/course', self._on_course, reliable)
         self.create_subscription(Float64, 'guidance/turn_rate', self._on_turn_rate, reliable)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
@@ -225,6 +240,13 @@ class SimVehicleNode(Node):
         self.pub_obstacles.publish(MarkerArray(markers=[
             messages.marker_from_fields(marker_fields(d, frame_ids[d.frame])) for d in dets]))
 
+    def _publish_scans(self) -> None:
+        st = self.sim.vehicle.state
+        self.scan.push_pose(self.t_s, st.x_m, st.y_m, st.yaw_rad)
+        if self.scan.due(self.t_s):
+            for fields in self.scan.scans(self.t_s, self.sim.world.obstacle_specs_at):
+                self.pub_scan.publish(laser_scan_msg(fields, self.p['sonar_frame']))
+
     def _publish_truth(self) -> None:
         self.pub_truth.publish(MarkerArray(markers=[
             messages.marker_from_fields(truth_marker_fields(o, self.t_s, self.p['world_frame']))
@@ -253,7 +275,9 @@ class SimVehicleNode(Node):
             self.publish_goal()
         if self.k % self.second_every == 0:
             self._publish_truth()
-        if self.sim.sonar_due():
+        if self.scan is not None:
+            self._publish_scans()
+        if self.output != 'scan' and self.sim.sonar_due():
             self._publish_sonar()
 
     def step(self) -> None:

@@ -38,44 +38,10 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from . import messages, node_params
 from ..adapters import odom_from_msg, Rejected
+from ..params import SONAR_OBSTACLES as PARAMETERS
 from ..perception.pipeline import CycleResult, PerceptionParams, SONAR_NS, SonarPerception
 from ..perception.returns import Mount
 
-# name: (default, description, unit, (min, max) or None)
-PARAMETERS: Dict[str, Tuple[Any, str, str, Optional[Tuple[float, float]]]] = {
-    'min_range': (1.0, 'returns nearer than this are ignored', 'm', (0.0, 100000.0)),
-    'max_range': (200.0, 'returns farther than this are ignored', 'm', (0.01, 100000.0)),
-    'min_intensity': (0.0, 'returns weaker than this are ignored (scans with intensities)', '',
-                      (-1.0e9, 1.0e9)),
-    'cluster_distance': (2.0, 'returns closer than this plus 2 x range x beam width are one '
-                         'cluster', 'm', (0.01, 1000.0)),
-    'min_cluster_points': (3, 'smaller clusters are dropped (clutter)', '', (1, 100000)),
-    'confirm_hits': (3, 'M: a track is published after M hits ...', '', (1, 1000)),
-    'confirm_window': (5, 'N: ... in its last N scans that covered it', '', (1, 1000)),
-    'track_memory': (60.0, 'a confirmed track not hit for this long is dropped (DELETE)', 's',
-                     (0.1, 86400.0)),
-    'max_obstacle_speed': (15.0, 'association gate and velocity cap', 'm/s', (0.1, 100.0)),
-    'min_obstacle_radius': (0.5, 'smallest published semi-axis', 'm', (0.01, 1000.0)),
-    'exact_ellipse': (False, 'shapes that are not circles: the smallest enclosing ellipse '
-                      '(geometry.ellipse_fit, ~0.5 ms per cluster) instead of the moment '
-                      'ellipse (closed form)', '', None),
-    'mount_x': (2.5, 'sonar_frame origin on the body frame, x forward', 'm',
-                (-1000.0, 1000.0)),
-    'mount_y': (0.0, 'sonar_frame origin on the body frame, y left', 'm', (-1000.0, 1000.0)),
-    'mount_yaw': (0.0, 'sonar_frame yaw on the body frame', 'rad', (-math.pi, math.pi)),
-    'world_frame': ('map', 'world frame id (ENU); the obstacles are published in it', '', None),
-    'base_frame': ('base_link', 'body frame id (x forward, y left)', '', None),
-    'sonar_frame': ('sonar_link', 'sonar frame id, mounted at mount_x/y/yaw', '', None),
-    'odom_timeout': (1.0, 'a beam farther than this in time from the odometry is not placed',
-                     's', (0.01, 3600.0)),
-    'max_beams': (20000, 'larger LaserScans are rejected', '', (1, 1000000)),
-    'max_points': (100000, 'larger PointCloud2s are rejected', '', (1, 10000000)),
-    'publish_period': (0.5, 'the obstacle list is re-sent at least this often without scans',
-                       's', (0.01, 60.0)),
-    'diagnostics_period': (1.0, 'period of /diagnostics', 's', (0.1, 60.0)),
-    'autostart': (True, 'configure and activate at start (false: wait for a lifecycle '
-                  'manager)', '', None),
-}
 
 MAX_DRAWN_POINTS = 5000
 """Returns drawn per sonar/markers message."""
@@ -198,10 +164,10 @@ class SonarObstaclesNode(LifecycleNode):
         :raises ConfigError: when the start parameters are invalid.
         """
         super().__init__('sonar_obstacles', **kwargs)
-        for name, (default, description, unit, bounds) in PARAMETERS.items():
+        for param in PARAMETERS:
+            name = param.name
             try:
-                self.declare_parameter(name, default, node_params.descriptor(
-                    name, default, description, unit, bounds))
+                self.declare_parameter(name, param.default, node_params.descriptor(param))
             except (InvalidParameterTypeException, InvalidParameterValueException,
                     ParameterException) as exc:
                 raise ConfigError(f'parameter {name}: {_one_line(exc)}') from None
@@ -231,7 +197,7 @@ class SonarObstaclesNode(LifecycleNode):
     # -- parameters -------------------------------------------------------------------------
 
     def _values(self, overrides: Optional[List[Parameter]] = None) -> Dict[str, Any]:
-        values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        values = {p.name: self.get_parameter(p.name).value for p in PARAMETERS}
         for parameter in overrides or ():
             if parameter.name in values:
                 values[parameter.name] = parameter.value
@@ -248,7 +214,7 @@ class SonarObstaclesNode(LifecycleNode):
         return SetParametersResult(successful=True)
 
     def _post_set_parameters(self, parameters: List[Parameter]) -> None:
-        names = {p.name for p in parameters} & set(PARAMETERS)
+        names = {p.name for p in parameters} & {q.name for q in PARAMETERS}
         if not names:
             return
         if self.perception is not None:

@@ -22,6 +22,7 @@ from typing import Any, Dict, List, Optional, Tuple
 
 from ..atomic import write_json_atomic
 from ..params import scenario_values
+from ..sim.runner import sensor_of
 from ..sim.scenario import Scenario
 from ..text import one_line
 
@@ -71,15 +72,28 @@ def guidance_command(scenario: Scenario, method: str) -> List[str]:
     return cmd
 
 
+def sonar_command(scenario: Scenario) -> List[str]:
+    """Command line of the sonar_obstacles process (``--sensor scan``): the scenario's mount."""
+    m = scenario.sonar.mount
+    params = {'use_sim_time': 'true', 'mount_x': _float_arg(m.x), 'mount_y': _float_arg(m.y),
+              'mount_yaw': _float_arg(m.yaw), 'max_range': _float_arg(scenario.sonar.range_m)}
+    cmd = [sys.executable, '-m', 'deepc_avoidance.ros.sonar_obstacles_node', '--ros-args']
+    for name, value in params.items():
+        cmd += ['-p', f'{name}:={value}']
+    return cmd
+
+
 def sim_command(scenario_path: str, summary_path: str, method: str, rtf: float,
-                start_file: str = '') -> List[str]:
-    """Command line of the sim_vehicle process."""
+                start_file: str = '', sensor: str = 'markers') -> List[str]:
+    """Command line of the sim_vehicle process (``sensor``: markers or scan)."""
     params = {
         'use_sim_time': 'true', 'scenario': scenario_path, 'summary': summary_path,
         'method': method, 'real_time_factor': _float_arg(rtf),
-        'wait_for_subscribers': '2',        # guidance_node and the recorder
+        # guidance_node and the recorder (and sonar_obstacles with raw scans)
+        'wait_for_subscribers': '3' if sensor == 'scan' else '2',
         'wait_for_guidance': '60.0',        # a loaded machine may start slowly
         'start_file': start_file,
+        'sensor': sensor,
     }
     cmd = [sys.executable, '-m', 'deepc_avoidance.ros.sim_vehicle_node', '--ros-args']
     for name, value in params.items():
@@ -165,25 +179,36 @@ class Run:
         self.sim_summary = os.path.join(self.workdir, 'sim_summary.json')
         self.start_file = os.path.join(self.workdir, 'start')
         self.logs = {'guidance': os.path.join(self.workdir, 'guidance.log'),
-                     'sim': os.path.join(self.workdir, 'sim.log')}
+                     'sim': os.path.join(self.workdir, 'sim.log'),
+                     'sonar': os.path.join(self.workdir, 'sonar.log')}
+        self.sensor = sensor_of(scenario, getattr(args, 'sensor', None))
         self.guidance: Optional[subprocess.Popen] = None
         self.sim: Optional[subprocess.Popen] = None
+        self.sonar: Optional[subprocess.Popen] = None
+
+    def _popen(self, cmd: List[str], log: Any) -> subprocess.Popen:
+        return subprocess.Popen(cmd, env=self.env, cwd=PACKAGE_ROOT, stdout=log,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
     def start(self, glog: Any, slog: Any) -> None:
-        """Start the guidance_node and sim_vehicle processes (logs to the open files)."""
+        """Start guidance_node, sim_vehicle (and sonar_obstacles: --sensor scan)."""
         args = self.args
-        self.guidance = subprocess.Popen(guidance_command(self.scenario, args.method),
-                                         env=self.env, cwd=PACKAGE_ROOT, stdout=glog,
-                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-        self.sim = subprocess.Popen(sim_command(os.path.abspath(args.scenario), self.sim_summary,
-                                                args.method, args.real_time_factor,
-                                                self.start_file),
-                                    env=self.env, cwd=PACKAGE_ROOT, stdout=slog,
-                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        self.guidance = self._popen(guidance_command(self.scenario, args.method), glog)
+        if self.sensor == 'scan':
+            self._sonar_log = open(self.logs['sonar'], 'w', encoding='utf-8')
+            self.sonar = self._popen(sonar_command(self.scenario), self._sonar_log)
+        self.sim = self._popen(sim_command(os.path.abspath(args.scenario), self.sim_summary,
+                                           args.method, args.real_time_factor,
+                                           self.start_file, self.sensor), slog)
+
+    def _check_nodes(self) -> None:
+        _check_alive(self.guidance, 'guidance_node', self.logs['guidance'])
+        if self.sonar is not None:
+            _check_alive(self.sonar, 'sonar_obstacles', self.logs['sonar'])
 
     def supervise(self, recorder: Any) -> None:
         """Start the simulator once the recorder hears the guidance; wait for the end."""
-        guidance, sim = self.guidance, self.sim
+        sim = self.sim
         timeout_s = 120.0 + 3.0 * self.scenario.max_time / self.args.real_time_factor
         progress = _Progress(self.scenario)
         try:
@@ -192,7 +217,7 @@ class Run:
             up_by = time.monotonic() + GUIDANCE_START_TIMEOUT_S
             while not recorder.node.sees_guidance() and sim.poll() is None:
                 recorder.spin_once(0.05)
-                _check_alive(guidance, 'guidance_node', self.logs['guidance'])
+                self._check_nodes()
                 if time.monotonic() > up_by:
                     raise ClosedLoopError(f'guidance_node did not come up within '
                                           f'{GUIDANCE_START_TIMEOUT_S:.0f} s')
@@ -203,7 +228,7 @@ class Run:
             while sim.poll() is None:
                 recorder.spin_once(0.02)
                 progress.show(recorder)
-                _check_alive(guidance, 'guidance_node', self.logs['guidance'])
+                self._check_nodes()
                 if time.monotonic() - start > timeout_s:
                     raise ClosedLoopError(f'timeout after {timeout_s:.0f} s wall time')
             recorder.spin_for(0.5)           # the last messages in flight
@@ -231,13 +256,16 @@ class Run:
         return row
 
     def stop(self) -> None:
-        """Stop both processes (no-ops once they ended)."""
+        """Stop the processes (no-ops once they ended)."""
         _stop(self.sim)
+        _stop(self.sonar)
         _stop(self.guidance)
+        if self.sonar is not None and not self._sonar_log.closed:
+            self._sonar_log.close()
 
     def clean(self) -> None:
         """Remove the working files after a successful run."""
-        for path in (self.sim_summary, self.start_file, self.logs['guidance'], self.logs['sim']):
+        for path in (self.sim_summary, self.start_file, *self.logs.values()):
             if os.path.exists(path):
                 os.unlink(path)
         if os.path.isdir(self.workdir) and not os.listdir(self.workdir):

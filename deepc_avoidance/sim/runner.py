@@ -30,6 +30,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 from deepc_avoidance.adapters import CurrentSample, GoalSample, MarkerUpdate, OdomSample
 from deepc_avoidance.params import scenario_session_params, SessionParams
 from deepc_avoidance.session import GuidanceSession
+from deepc_avoidance.sim.scan_sensor import ScanSensor
 from deepc_avoidance.sim.scenario import Scenario
 from deepc_avoidance.sim.sonar import SonarDetection
 from deepc_avoidance.sim.stepper import SimStepper, vehicle_params  # noqa: F401 - re-exported
@@ -112,6 +113,22 @@ def session_params(scenario: Scenario, method: str, *, rate_hz: float = 10.0,
     return params
 
 
+SENSORS = ('markers', 'scan')
+"""Values of ``sensor``: the obstacle-list sonar, or raw scans through ``sonar_obstacles``."""
+
+
+def sensor_of(scenario: Scenario, sensor: Optional[str] = None) -> str:
+    """Return the sensor of a run: ``sensor`` if given, else the scenario's (``scan`` or not).
+
+    :raises ValueError: an unknown sensor.
+    """
+    if sensor is None:
+        return 'scan' if scenario.sonar.output == 'scan' else 'markers'
+    if sensor not in SENSORS:
+        raise ValueError(f'sensor must be one of {", ".join(SENSORS)}, got {sensor!r}')
+    return sensor
+
+
 def detection_to_update(det: SonarDetection) -> MarkerUpdate:
     """Convert a sonar detection to the session's ``MarkerUpdate``."""
     return MarkerUpdate(key=det.key, action=det.action, stamp_s=det.stamp_s, frame=det.frame,
@@ -123,12 +140,14 @@ class _OfflineLoop:
     """The guidance side of one offline run: inputs to the session, ticks, held setpoints."""
 
     def __init__(self, sim: SimStepper, session: GuidanceSession, result: RunResult, *,
-                 rate_hz: float, ground_truth: bool, sonar_frame: str) -> None:
+                 rate_hz: float, ground_truth: bool, sonar_frame: str,
+                 scan: Optional[ScanSensor] = None) -> None:
         self.sim = sim
         self.session = session
         self.result = result
         self.ground_truth = ground_truth
         self.sonar_frame = sonar_frame
+        self.scan = scan
         self.tick_period = 1.0 / rate_hz
         self.next_tick = 0.0
         self.next_current = 0.0
@@ -144,7 +163,9 @@ class _OfflineLoop:
             cx, cy = self.sim.current()
             session.push_current(CurrentSample(t, cx, cy), t)
             self.next_current += CURRENT_PERIOD_S
-        if self.ground_truth:
+        if self.scan is not None:
+            self.sense_scan(t, st)
+        elif self.ground_truth:
             if tick_due:
                 session.push_markers([MarkerUpdate(f'truth/{o.obstacle_id}', 'add', t, 'world',
                                                    o.x, o.y, o.yaw, o.a, o.b, 0.0)
@@ -154,6 +175,15 @@ class _OfflineLoop:
             self.result.detections += sum(d.action == 'add' and d.stamp_s == t for d in dets)
             if dets:
                 session.push_markers([detection_to_update(d) for d in dets], t)
+
+    def sense_scan(self, t: float, st: Any) -> None:
+        """Raw scans through the ``sonar_obstacles`` core (``--sensor scan``)."""
+        self.scan.push_pose(t, st.x_m, st.y_m, st.yaw_rad)
+        if self.scan.due(t):
+            updates = self.scan.ping(t, self.sim.world.obstacle_specs_at)
+            self.result.detections += sum(u.action == 'add' for u in updates)
+            if updates:
+                self.session.push_markers(updates, t)
 
     def tick(self, t: float) -> None:
         """Tick the session once (timed) and hold the setpoints it gives."""
@@ -197,7 +227,7 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
                 sonar_frame: str = 'world',
                 guidance_overrides: Optional[Mapping[str, Any]] = None,
                 session_overrides: Optional[Mapping[str, Any]] = None,
-                max_time_s: Optional[float] = None) -> RunResult:
+                max_time_s: Optional[float] = None, sensor: Optional[str] = None) -> RunResult:
     """
     Fly one scenario in the offline closed loop.
 
@@ -211,6 +241,9 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
     :param guidance_overrides: ``GuidanceParams`` fields to override.
     :param session_overrides: ``SessionParams`` fields to override (not ``guidance``).
     :param max_time_s: end time [s] (default: the scenario's ``max_time``).
+    :param sensor: ``'markers'`` (the obstacle-list sonar) or ``'scan'`` (the raw-scan sonar
+        model and the ``sonar_obstacles`` core in the loop); default: ``scan`` when the
+        scenario's ``sonar.output`` is ``scan``, else ``markers``.
     :return: the run's time series and result row.
     :raises ValueError: bad arguments (non-positive step or rate, unknown override, bad params).
     """
@@ -218,6 +251,7 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
         raise ValueError(f'dt_s must be finite and > 0, got {dt_s!r}')
     if not (math.isfinite(rate_hz) and rate_hz > 0.0):
         raise ValueError(f'rate_hz must be finite and > 0, got {rate_hz!r}')
+    sensor = sensor_of(scenario, sensor)
     sp = session_params(scenario, method, rate_hz=rate_hz,
                         guidance_overrides=guidance_overrides,
                         session_overrides=session_overrides)
@@ -228,8 +262,9 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
                        yaw_rad=traj.yaw_rad, r_radps=traj.r_radps)
     gx, gy = scenario.goal
     session.push_goal(GoalSample(0.0, gx, gy), 0.0)
+    scan = ScanSensor(scenario.sonar, seed=seed) if sensor == 'scan' else None
     _OfflineLoop(sim, session, result, rate_hz=rate_hz, ground_truth=ground_truth,
-                 sonar_frame=sonar_frame).run()
+                 sonar_frame=sonar_frame, scan=scan).run()
     result.reached = sim.reached
     result.time_to_goal_s = sim.time_to_goal_s
     result.zones = session.zones
