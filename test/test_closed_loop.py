@@ -190,8 +190,11 @@ def test_deleteall_publisher_flies_like_an_add_only_one_over_dds(tmp_path, vy_mp
     for style in ('add', 'deleteall'):
         scenario = _with_list_style(tmp_path, f'crossing_{style}', vy_mps, style)
         summary = tmp_path / f'{style}.json'
+        # at a quarter of the usual real-time factor: DDS timing under load moves the
+        # clearance of one run by up to 0.7 m at 40x and 0.4 m at 20x (measured at load 5),
+        # 0.02 m at 10x (offline, identical detections: 0.000 m)
         proc = _closed_loop(['--scenario', scenario, '--summary', str(summary),
-                             '--real-time-factor', str(RTF)], domain_id)
+                             '--real-time-factor', str(RTF / 4.0)], domain_id)
         assert proc.returncode == 0, proc.stdout + proc.stderr
         rows[style] = json.loads(summary.read_text())
     for row in rows.values():
