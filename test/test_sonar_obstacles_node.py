@@ -44,8 +44,8 @@ MOUNT_X = 2.5
 def test_help_lists_every_parameter(capsys):
     assert sonar_obstacles_node.main(['sonar_obstacles', '--help']) == 0
     out = capsys.readouterr().out
-    for name in sonar_obstacles_node.PARAMETERS:
-        assert f'  {name} (default' in out
+    for param in sonar_obstacles_node.PARAMETERS:
+        assert f'  {param.name} (default' in out
 
 
 def test_obstacle_list_follows_the_contract_and_deletes_dropped_tracks():
@@ -343,7 +343,8 @@ def test_parameter_file_lists_every_parameter_with_its_default():
     import yaml
     path = Path(__file__).resolve().parents[1] / 'config' / 'sonar_obstacles.yaml'
     values = yaml.safe_load(path.read_text())['/**']['ros__parameters']
-    assert set(values) == set(sonar_obstacles_node.PARAMETERS)
+    table = {p.name: p for p in sonar_obstacles_node.PARAMETERS}
+    assert set(values) == set(table)
     for name, value in values.items():
-        default = sonar_obstacles_node.PARAMETERS[name][0]
+        default = table[name].default
         assert value == default and type(value) is type(default), name
