@@ -29,6 +29,7 @@ from deepc_avoidance.perception.returns import (gate_returns, Mount, points_from
                                                 scan_from_msg, scan_geometry, scan_to_world,
                                                 select, WorldReturns)
 from deepc_avoidance.perception.shapes import cluster_shapes, Shape
+from deepc_avoidance.perception.sweeps import concat, cut_coverage, shift_beams, Tail
 from deepc_avoidance.perception.tracks import (Coverage, Detection, SonarTracker,
                                                TrackReport)
 import numpy as np
@@ -126,7 +127,7 @@ class SonarPerception:
         self._tracking_us: Deque[float] = deque(maxlen=100)     # shapes -> tracks [us]
         self._published_ids: set = set()
         self._latest_scan_s: Optional[float] = None
-        self._tail: Optional[_Tail] = None
+        self._tail: Optional[Tail] = None
         self._pending: Optional[WorldReturns] = None
 
     @staticmethod
@@ -253,7 +254,7 @@ class SonarPerception:
                                scan.stamp_s, start, first_beam=-1 if full else first_beam,
                                last_beam=-1 if full else last_beam, stream=stream)
         if stream:
-            self._tail = _Tail(self._pending, scan, offset + n, first_beam, range_limit)
+            self._tail = Tail(self._pending, scan, offset + n, first_beam, range_limit)
         return result
 
     def process_points(self, points: PointSet) -> Optional[CycleResult]:
@@ -301,8 +302,8 @@ class SonarPerception:
                 self._pending = select(returns, tail)
                 groups = [g for g in groups if int(returns.beam[g].min()) < low]
                 if coverage is not None:
-                    coverage = _cut_coverage(coverage, returns.bearing[tail].min(),
-                                             returns.bearing[tail].max())
+                    coverage = cut_coverage(coverage, returns.bearing[tail].min(),
+                                            returns.bearing[tail].max())
         if groups:
             order = np.concatenate(groups)
             counts = np.array([len(g) for g in groups])
@@ -387,63 +388,6 @@ class SonarPerception:
         for reason, count in sorted(self.rejected.items()):
             values[f'rejected {reason}'] = str(count)
         return values
-
-
-@dataclass
-class _Tail:
-    """The waiting returns of a scanning sonar's sweep piece and where the next one starts."""
-
-    returns: WorldReturns
-    scan: Scan
-    next_beam: int
-    first_beam: int
-    range_limit: float
-
-    @property
-    def stamp_s(self) -> float:
-        """Stamp of the piece [s]."""
-        return self.scan.stamp_s
-
-    @property
-    def beam_width(self) -> float:
-        """Beam spacing [rad]."""
-        return abs(self.scan.angle_increment)
-
-    def continued_by(self, scan: Scan) -> bool:
-        """Tell whether ``scan`` is the next piece of the same sweep."""
-        prev = self.scan
-        n = len(prev.ranges)
-        if (scan.frame != prev.frame or scan.time_increment <= 0.0
-                or abs(scan.angle_increment - prev.angle_increment) > 1e-9
-                or abs(scan.time_increment - prev.time_increment) > 1e-9):
-            return False
-        next_angle = prev.angle_min + n * prev.angle_increment
-        next_time = prev.stamp_s + n * prev.time_increment
-        return (abs(scan.angle_min - next_angle) <= 0.5 * abs(prev.angle_increment)
-                and abs(scan.stamp_s - next_time) <= 0.5 * prev.time_increment + 1e-6)
-
-
-def concat(a: WorldReturns, b: WorldReturns) -> WorldReturns:
-    """Return the returns of ``a`` followed by those of ``b``."""
-    return WorldReturns(np.vstack([a.xy, b.xy]), np.vstack([a.origin, b.origin]),
-                        np.concatenate([a.ranges, b.ranges]),
-                        np.concatenate([a.times, b.times]),
-                        np.concatenate([a.beam, b.beam]),
-                        np.concatenate([a.bearing, b.bearing]))
-
-
-def shift_beams(r: WorldReturns, offset: int) -> WorldReturns:
-    """Return ``r`` with its beam indices shifted by ``offset``."""
-    return WorldReturns(r.xy, r.origin, r.ranges, r.times, r.beam + offset, r.bearing)
-
-
-def _cut_coverage(coverage: Coverage, lo: float, hi: float) -> Coverage:
-    """Return the coverage without the bearings [lo, hi] at its end (waiting returns)."""
-    start = coverage.bearing_lo
-    sign = 1.0 if coverage.span >= 0.0 else -1.0
-    first = min(((b - start) * sign) % (2.0 * math.pi) for b in (lo, hi))
-    return Coverage(coverage.origin, start, sign * max(0.0, first), coverage.min_range,
-                    coverage.max_range, coverage.beam_bearing, coverage.beam_range)
 
 
 def scan_from_fields(fields: Any, frame: str = 'sonar') -> Scan:
