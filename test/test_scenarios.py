@@ -40,7 +40,7 @@ def test_every_scenario_loads_and_start_goal_feasibility_is_as_declared(path):
     assert s.expect.reached == (s.name not in ('goal_inside_zone', 'trap_closed_box'))
     assert s.vehicle.max_turn_rate == pytest.approx(0.1)
     # dead ends are left by their mouth and flown around: up to 900 s
-    assert s.max_time <= (900.0 if s.name.startswith('trap_') else 600.0)
+    assert s.max_time <= (900.0 if 'trap_' in s.name else 600.0)
 
 
 def test_defaults_for_missing_optional_keys():

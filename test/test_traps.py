@@ -83,3 +83,12 @@ def test_generated_traps_are_flown_without_collision(seed):
     s = scenario_gen.generate_trap_scenario(seed)
     row = run_offline(s, 'geometric', seed=seed).row
     assert row['reached'] and not row['collision'], row
+
+
+@pytest.mark.xfail(strict=True, reason='known defect (issue 17/19): the raw-scan perception '
+                   'gives the long walls spurious speeds, so the U is not taken as a static '
+                   'group and is left through a corner seam (clearance -3.0 m)')
+def test_the_u_seen_by_raw_scans_is_left_without_collision():
+    s = load_scenario(os.path.join(SCENARIOS, 'scan_trap_u140.yaml'))
+    row = run_offline(s, 'geometric').row
+    assert not row['collision'] and row['reached'], row
