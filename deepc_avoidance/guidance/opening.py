@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
-from deepc_avoidance.geometry.free_space import clearance_lower_bound, escape_map, EscapeMap
+from deepc_avoidance.geometry.free_space import escape_map, EscapeMap
 from deepc_avoidance.geometry.zones import (boundary_point, radial_distance,
                                             radial_distance_point, segment_meets_zone,
                                             ZoneArrays)
@@ -189,12 +189,11 @@ class OpenedZones:
         deep on the trap library) — the group is left by the way out through free water
         instead (``escape``). A graze (0.5 m on Monte Carlo seed 855) is left to the members'
         own fields, which the free-water route's sharper turns would not improve. The route is
-        taken by a vehicle in free water (at least one grid cell outside every zone; inside or
-        next to a member, that member's radial escape leads), and kept when the group grows (a
-        new wall comes into view). A group with a mover in it or near it (``ROUTE_CALM_M``)
-        keeps the prediction: the free water is planned on a snapshot of the zones, and where
-        they move it led vehicles back across gaps that movers were closing (Monte Carlo
-        seeds 38, 46, 612).
+        kept when the group grows (a new wall comes into view); while the vehicle is inside or
+        next to a member, that member's radial escape leads and the last waypoint is kept. A
+        group with a mover in it or near it (``ROUTE_CALM_M``) keeps the prediction: the free
+        water is planned on a snapshot of the zones, and where they move it led vehicles back
+        across gaps that movers were closing (Monte Carlo seeds 38, 46, 612).
         """
         new = [z for z, _ in merged if z.key in self.open and z.key not in self._go_on]
         if not new:
@@ -205,8 +204,6 @@ class OpenedZones:
         go_on = via_goal >= 0.0 or via_goal > via_exit
         moving = {o.key for o in obstacles if math.hypot(o.vx_mps, o.vy_mps) > STATIC_MPS}
         movers = [m for m in leaves if m.key in moving]
-        in_free_water = bool(len(leaf_za)) and float(np.min(clearance_lower_bound(
-            np.array([[px, py]]), leaf_za))) >= ESCAPE_CELL_M
         check = None
         for z in new:
             self._go_on[z.key] = go_on
@@ -215,8 +212,6 @@ class OpenedZones:
                 self._route.add(z.key)    # a route group that grew (a wall came into view)
                 self._routed.append(members)
                 continue
-            if not in_free_water:
-                continue                  # between members: their own fields lead out
             if any(math.hypot(m.cx_m - z.cx_m, m.cy_m - z.cy_m) < z.a_m + m.a_m + ROUTE_CALM_M
                    for m in movers):
                 continue                  # not a static neighbourhood: keep the prediction
