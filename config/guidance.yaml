@@ -35,3 +35,5 @@
     # --- outputs --------------------------------------------------------------------------
     markers_rate_hz: 2.0          # [Hz] guidance/markers publication rate (0 = off)
     diagnostics_period: 1.0       # [s] /diagnostics period (also sent on every state change)
+    # --- lifecycle ------------------------------------------------------------------------
+    autostart: true               # configure + activate at start (false: wait in unconfigured)

@@ -13,6 +13,8 @@ OK, WARN, ERROR = 0, 1, 2
 """Diagnostic levels (diagnostic_msgs/DiagnosticStatus OK, WARN, ERROR)."""
 
 STATE = 'state'
+LIFECYCLE = 'lifecycle'
+"""Lifecycle state of the managed node: ``unconfigured``, ``inactive`` or ``active``."""
 METHOD = 'method'
 OBSTACLES_TRACKED = 'obstacles tracked'
 ZONES = 'zones'

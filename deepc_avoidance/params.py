@@ -103,6 +103,8 @@ GUIDANCE_NODE: Tuple[Param, ...] = (
           (0.0, 100.0)),
     Param('diagnostics_period', 1.0, 'period of /diagnostics (also published on state changes)',
           's', (0.1, 60.0)),
+    Param('autostart', True, 'configure and activate at start (false: wait in unconfigured for '
+          'a lifecycle manager)'),
 )
 """Parameters of guidance_node (INTERFACE.md), in declaration and ``--help`` order."""
 

@@ -328,6 +328,11 @@ class GuidanceSession:
 
     # -- the fixed-rate step ----------------------------------------------------------------
 
+    def observe(self, now_s: float) -> None:
+        """Bring the obstacle list up to ``now_s`` without a guidance step (no output)."""
+        if math.isfinite(now_s):
+            self.obstacles = self.tracker.obstacles(now_s)
+
     def tick(self, now_s: float) -> TickResult:
         """Run one guidance step at ``now_s`` on the latest odometry sample."""
         result = self._tick(float(now_s))

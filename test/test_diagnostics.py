@@ -24,7 +24,8 @@ def test_the_session_fills_every_key_constant():
     assert (level, message) == (D.ERROR, 'no odometry received')
     keys = [getattr(D, name) for name in dir(D) if name.isupper() and isinstance(
         getattr(D, name), str) and name not in ('NONE', 'NOT_AVAILABLE', 'NO',
-                                                'REJECTED_PREFIX', 'LAST_ERROR')]
+                                                'REJECTED_PREFIX', 'LAST_ERROR',
+                                                'LIFECYCLE')]   # LIFECYCLE: the node's
     assert set(keys) <= set(values)
     assert values[D.COMPUTE_TIME_US] == D.NOT_AVAILABLE and values[D.STATE] == 'no_odom'
 

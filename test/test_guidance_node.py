@@ -70,10 +70,16 @@ class Harness:
     """A guidance_node process and a test node talking to it."""
 
     def __init__(self, domain_id: int, params: dict, sim_time: bool = False,
-                 params_file: Path = None) -> None:
-        """Start the node process and the test node; wait for the node's first diagnostics."""
+                 params_file: Path = None, configured: bool = True) -> None:
+        """
+        Start the node process and the test node; wait for the node's first diagnostics.
+
+        ``configured`` False: the node starts unconfigured (``autostart:=false``), so its
+        subscriptions are not waited for.
+        """
         exe = find_executable()
-        args = [str(exe), '--ros-args', '--log-level', 'warn']
+        level = os.environ.get('GUIDANCE_TEST_LOG_LEVEL', 'warn')     # (debugging: info)
+        args = [str(exe), '--ros-args', '--log-level', level]
         if params_file is not None:
             args += ['--params-file', str(params_file)]
         for name, value in params.items():
@@ -113,7 +119,8 @@ class Harness:
             self.node.create_subscription(
                 msg_type, topic, lambda msg, n=name: self.got[n].append((time.monotonic(), msg)),
                 reliable)
-        publishers = (self.pub_odom, self.pub_obstacles, self.pub_current, self.pub_goal)
+        publishers = (self.pub_odom, self.pub_obstacles, self.pub_current,
+                      self.pub_goal) if configured else ()
         subscriptions = list(self.node.subscriptions)
         # Messages published before discovery matched are lost (volatile): wait for all.
         self.spin(15.0, until=lambda: (self.got['diagnostics'] or sim_time) and all(

@@ -1,10 +1,29 @@
 """
-guidance_node: the reactive obstacle avoidance of the paper as a ROS 2 node.
+guidance_node: the reactive obstacle avoidance of the paper as a ROS 2 managed node.
 
-A thin shell around ``GuidanceSession``: subscriptions feed messages into the session, a timer at
-``rate_hz`` runs ``session.tick`` on the node clock (sim time with ``use_sim_time``) and publishes
-the setpoints, the markers and the diagnostics. Topics, QoS and parameters are those of
-INTERFACE.md; names are relative (namespaces and remapping work) except ``/diagnostics``.
+A thin lifecycle shell around ``GuidanceSession``: subscriptions feed messages into the session,
+a timer at ``rate_hz`` runs ``session.tick`` on the node clock (sim time with ``use_sim_time``)
+and publishes the setpoints, the markers and the diagnostics. Topics, QoS and parameters are
+those of INTERFACE.md; names are relative (namespaces and remapping work) except
+``/diagnostics``.
+
+Lifecycle (rclpy ``LifecycleNode``, ``ros2 lifecycle set|get``):
+
+- ``autostart`` (default true) configures and activates the node at start; with
+  ``autostart:=false`` it waits in ``unconfigured`` for a lifecycle manager.
+- unconfigured: no session, no subscriptions; only ``/diagnostics`` (``unconfigured``).
+- configure: a fresh session (empty obstacle memory, no goal) and the subscriptions: from now on
+  inputs are taken.
+- inactive: inputs are taken (obstacle memory and odometry buffer stay current), nothing is
+  published but ``/diagnostics``, which says ``inactive``.
+- activate: the passing-side and turn memories of the core are reset and a step runs at once,
+  so the first setpoint follows within one guidance period and reflects the current inputs.
+- deactivate: setpoints and markers stop immediately (the timer's next callback publishes
+  nothing).
+- cleanup: subscriptions, timers and the session go: obstacles and goal are forgotten.
+- a transition that fails logs its reason and returns FAILURE (the node stays in its state);
+  an unexpected error returns ERROR, ``on_error`` releases everything and the node goes back to
+  ``unconfigured``, ready to be configured again.
 """
 
 from __future__ import annotations
@@ -20,13 +39,15 @@ from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
-from rclpy.node import Node
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 from . import messages, node_params
+from .. import diagnostics as D
 from ..params import GUIDANCE_NODE, session_params
 from ..session import GuidanceSession
 from ..text import one_line
@@ -44,12 +65,12 @@ ZONES_REDRAW_S = 5.0
 """Unchanged zones are redrawn this often, for RViz/Foxglove instances that join late [s]."""
 
 
-class GuidanceNode(Node):
-    """The guidance node: subscriptions -> GuidanceSession -> fixed-rate setpoints."""
+class GuidanceNode(LifecycleNode):
+    """The guidance node: subscriptions -> GuidanceSession -> fixed-rate setpoints (managed)."""
 
     def __init__(self, **kwargs: Any) -> None:
         """
-        Declare the parameters, build the session, the subscriptions, publishers and timers.
+        Declare the parameters and the diagnostics; configure and activate when ``autostart``.
 
         :raises ConfigError: when the start parameters are invalid.
         """
@@ -60,25 +81,70 @@ class GuidanceNode(Node):
         problems = params.problems(METHODS)
         if problems:
             raise ConfigError('invalid parameters: ' + '; '.join(problems))
-        self.session = GuidanceSession(params, clock=time.perf_counter)
+        self.session: Optional[GuidanceSession] = None
+        self._active = False
+        self._lifecycle = 'unconfigured'
+        self._input_subscriptions: List[Any] = []
+        self._timer: Any = None
+        self._reset_outputs()
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
 
-        self._logged_goal = None
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(Odometry, 'odom', self._on_odom, qos_profile_sensor_data)
-        self.create_subscription(MarkerArray, 'obstacles', self._on_obstacles,
-                                 qos_profile_sensor_data)
-        self.create_subscription(TwistStamped, 'current', self._on_current,
-                                 qos_profile_sensor_data)
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, reliable)
         self.pub_course = self.create_publisher(Float64, 'guidance/course', reliable)
         self.pub_turn_rate = self.create_publisher(Float64, 'guidance/turn_rate', reliable)
         self.pub_gradient = self.create_publisher(Vector3Stamped, 'guidance/gradient', reliable)
         self.pub_cmd_vel = self.create_publisher(TwistStamped, 'guidance/cmd_vel', reliable)
         self.pub_markers = self.create_publisher(MarkerArray, 'guidance/markers', reliable)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
+        self._diag_timer = self.create_timer(float(values['diagnostics_period']),
+                                             self._publish_diagnostics)
+        self.get_logger().info(
+            f'guidance_node: method {params.guidance.method}, {params.rate_hz:g} Hz, frames '
+            f'{params.world_frame}/{params.base_frame}')
+        self._guard_change_state()
+        if bool(values['autostart']):
+            if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+                self.trigger_activate()
+        else:
+            self.get_logger().info('autostart false: unconfigured, waiting for a lifecycle '
+                                   'manager (ros2 lifecycle set <node> configure)')
 
+    @property
+    def finalized(self) -> bool:
+        """Tell whether the node went through the shutdown transition."""
+        return self._lifecycle == 'finalized'
+
+    def _guard_change_state(self) -> None:
+        """
+        Answer a ``change_state`` request for a transition the state machine refuses.
+
+        rclpy's service callback raises for a transition id that is not valid in the current
+        state (a label is checked, an id is not): the exception would end the spin and the
+        process, and the caller would never get an answer. Here it is answered
+        ``success: false`` with a logged reason, and the node carries on in its state.
+        """
+        service = getattr(self, '_service_change_state', None)
+        original = getattr(service, 'callback', None)
+        if original is None:
+            return
+
+        def change_state(request: Any, response: Any) -> Any:
+            try:
+                return original(request, response)
+            except Exception as exc:  # noqa: B902 - refused, reported, the node stays up
+                label = self._state_machine.current_state[1]
+                self.get_logger().error(
+                    f'lifecycle: transition {request.transition.id} '
+                    f'{request.transition.label!r} refused in state {label}: {_one_line(exc)}')
+                response.success = False
+                return response
+
+        service.callback = change_state
+
+    def _reset_outputs(self) -> None:
+        """Forget what was published (the next markers are drawn from scratch)."""
+        self._logged_goal = None
         self._last_state = ''
         self._pending: Dict[str, Any] = {}
         self._last_markers_s: Optional[float] = None
@@ -87,12 +153,98 @@ class GuidanceNode(Node):
         self._loiter_drawn = False
         self._drawn_key: Tuple[str, float] = ('', 0.0)
         self._rejected_total = 0
-        self._timer = self.create_timer(1.0 / params.rate_hz, self._on_timer)
-        self._diag_timer = self.create_timer(float(values['diagnostics_period']),
-                                             self._publish_diagnostics)
-        self.get_logger().info(
-            f'guidance_node: method {params.guidance.method}, {params.rate_hz:g} Hz, frames '
-            f'{params.world_frame}/{params.base_frame}')
+
+    # -- lifecycle --------------------------------------------------------------------------
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Build a fresh session and the subscriptions: inputs are taken from now on."""
+        try:
+            params = session_params(self._values())
+            problems = params.problems(METHODS)
+            if problems:
+                return self._failed('configure', 'invalid parameters: ' + '; '.join(problems))
+            self.session = GuidanceSession(params, clock=time.perf_counter)
+            self._reset_outputs()
+            self._input_subscriptions = [
+                self.create_subscription(Odometry, 'odom', self._on_odom,
+                                         qos_profile_sensor_data),
+                self.create_subscription(MarkerArray, 'obstacles', self._on_obstacles,
+                                         qos_profile_sensor_data),
+                self.create_subscription(TwistStamped, 'current', self._on_current,
+                                         qos_profile_sensor_data),
+                self.create_subscription(PoseStamped, 'goal_pose', self._on_goal,
+                                         QoSProfile(depth=10,
+                                                    reliability=ReliabilityPolicy.RELIABLE)),
+            ]
+            self._timer = self.create_timer(1.0 / params.rate_hz, self._on_timer)
+        except Exception as exc:  # noqa: B902 - reported as the transition's failure
+            self._release()
+            return self._failed('configure', _one_line(exc))
+        return self._entered('inactive')
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Publish from now on; the first step runs at once on the current inputs."""
+        if self.session is None:
+            return self._failed('activate', 'not configured')
+        try:
+            self.session.core.reset()           # no side or turn memory from before
+            self._last_markers_s = None
+            self._zones_drawn_s = None
+            self._active = True
+            self._entered('active')
+            if self._now_s() > 0.0:             # sim time: nothing to do before /clock runs
+                self._on_timer()
+        except Exception as exc:  # noqa: B902 - reported as the transition's failure
+            self._active = False
+            return self._failed('activate', _one_line(exc))
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop publishing setpoints and markers; inputs are still taken."""
+        self._active = False
+        return self._entered('inactive')
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Drop the subscriptions, the timer and the session (obstacles and goal forgotten)."""
+        self._release()
+        return self._entered('unconfigured')
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Release everything (from any primary state)."""
+        self._release()
+        self._lifecycle = 'finalized'
+        self.get_logger().info('lifecycle: shut down')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Release everything after an error: the node is back in ``unconfigured``."""
+        self._release()
+        self.get_logger().error('lifecycle: error in a transition; released everything, '
+                                'unconfigured (configure again to resume)')
+        self._entered('unconfigured')
+        return TransitionCallbackReturn.SUCCESS
+
+    def _release(self) -> None:
+        self._active = False
+        for sub in self._input_subscriptions:
+            self.destroy_subscription(sub)
+        self._input_subscriptions = []
+        if self._timer is not None:
+            self.destroy_timer(self._timer)
+            self._timer = None
+        self.session = None
+        self._reset_outputs()
+
+    def _entered(self, lifecycle: str) -> TransitionCallbackReturn:
+        self._lifecycle = lifecycle
+        self.get_logger().info(f'lifecycle: {lifecycle}')
+        if self._now_s() > 0.0:                 # (sim time: not before /clock runs)
+            self._publish_diagnostics()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _failed(self, transition: str, reason: str) -> TransitionCallbackReturn:
+        self.get_logger().error(f'lifecycle: {transition} failed: {reason}')
+        return TransitionCallbackReturn.FAILURE
 
     # -- parameters -------------------------------------------------------------------------
 
@@ -120,11 +272,13 @@ class GuidanceNode(Node):
         if not names & set(NAMES):
             return
         values = self._values()
-        old_rate = self.session.params.rate_hz
-        self.session.set_params(session_params(values))
-        if 'rate_hz' in names and float(values['rate_hz']) != old_rate:
-            self.destroy_timer(self._timer)
-            self._timer = self.create_timer(1.0 / float(values['rate_hz']), self._on_timer)
+        if self.session is not None:       # unconfigured: configure reads the parameters
+            old_rate = self.session.params.rate_hz
+            self.session.set_params(session_params(values))
+            if ('rate_hz' in names and float(values['rate_hz']) != old_rate
+                    and self._timer is not None):
+                self.destroy_timer(self._timer)
+                self._timer = self.create_timer(1.0 / float(values['rate_hz']), self._on_timer)
         if 'diagnostics_period' in names:
             self.destroy_timer(self._diag_timer)
             self._diag_timer = self.create_timer(float(values['diagnostics_period']),
@@ -137,6 +291,8 @@ class GuidanceNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _after_input(self, what: str) -> None:
+        if self.session is None:
+            return
         total = sum(self.session.rejected.values())
         if total != self._rejected_total:
             self._rejected_total = total
@@ -152,6 +308,8 @@ class GuidanceNode(Node):
         goal and current are kept and applied once the clock runs, so a goal published once at
         start-up is not lost.
         """
+        if self.session is None:            # a callback already queued before cleanup
+            return False
         if self._now_s() > 0.0:
             self._apply_pending()
             return True
@@ -200,6 +358,8 @@ class GuidanceNode(Node):
     # -- the fixed-rate step ----------------------------------------------------------------
 
     def _on_timer(self) -> None:
+        if not self._active or self.session is None:
+            return                          # inactive: inputs are taken, nothing published
         now_s = self._now_s()
         self._apply_pending()
         result = self.session.tick(now_s)
@@ -277,7 +437,19 @@ class GuidanceNode(Node):
 
     def _publish_diagnostics(self) -> None:
         now_s = self._now_s()
-        level, message, values = self.session.diagnostics(now_s)
+        if self.session is None:
+            level, message = D.OK, self._lifecycle
+            values = {D.LIFECYCLE: self._lifecycle, D.STATE: self._lifecycle,
+                      D.METHOD: str(self.get_parameter('method').value)}
+        elif not self._active:
+            self.session.observe(now_s)
+            _, _, values = self.session.diagnostics(now_s)
+            level, message = D.OK, 'inactive: no setpoints (inputs are taken)'
+            values[D.STATE] = 'inactive'
+            values[D.LIFECYCLE] = 'inactive'
+        else:
+            level, message, values = self.session.diagnostics(now_s)
+            values[D.LIFECYCLE] = 'active'
         self.pub_diagnostics.publish(messages.diagnostic_array(
             level, message, values, messages.time_from_s(now_s),
             name=f'{self.get_name()}: guidance', hardware_id=self.get_fully_qualified_name()))
@@ -297,8 +469,19 @@ parameters (ROS parameters, --ros-args -p NAME:=VALUE):
 """
 
 
+FINALIZED_LINGER_S = 0.3
+"""After the shutdown transition the process spins this long (the service answer leaves), then
+exits 0 [s]."""
+
+
 def _spin(node: GuidanceNode) -> int:
-    rclpy.spin(node)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while rclpy.ok() and not node.finalized:
+        executor.spin_once(timeout_sec=0.5)
+    end = time.monotonic() + FINALIZED_LINGER_S
+    while rclpy.ok() and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
     return 0
 
 
