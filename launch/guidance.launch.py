@@ -1,6 +1,8 @@
 """
 Launch guidance_node with a parameters file, in a namespace, optionally on sim time.
 
+``autostart:=false`` leaves the managed node unconfigured for a lifecycle manager.
+
 Usage (full ROS 2 install)::
 
     ros2 launch deepc_avoidance guidance.launch.py namespace:=auv1 use_sim_time:=true \
@@ -28,6 +30,9 @@ def generate_launch_description() -> LaunchDescription:
                               description='run on /clock (true with sim_vehicle or a bag)'),
         DeclareLaunchArgument('log_level', default_value='info',
                               description='logging level of guidance_node'),
+        DeclareLaunchArgument('autostart', default_value='true',
+                              description='configure and activate at start (false: wait in '
+                                          'unconfigured for a lifecycle manager)'),
         Node(
             package='deepc_avoidance',
             executable='guidance_node',
@@ -36,7 +41,8 @@ def generate_launch_description() -> LaunchDescription:
             parameters=[
                 LaunchConfiguration('params_file'),
                 {'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'),
-                                                value_type=bool)},
+                                                value_type=bool),
+                 'autostart': ParameterValue(LaunchConfiguration('autostart'), value_type=bool)},
             ],
             arguments=['--ros-args', '--log-level', LaunchConfiguration('log_level')],
             output='screen',
