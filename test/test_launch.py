@@ -1,8 +1,9 @@
 """
-Test of launch/guidance.launch.py (skipped when `launch`/`launch_ros` are not installed).
+The launch files' declarations (skipped when `launch`/`launch_ros` are not installed).
 
-`launch` and `launch_ros` are not on PyPI, so this runs only on a full ROS 2 install; it is
-skipped, never faked, elsewhere.
+`launch` and `launch_ros` are not on PyPI: they come from a full ROS 2 install or from
+../shared/ros2-tools (`make test` installs them); skipped, never faked, elsewhere. Running the
+launch files for real is in test_ros2_tools.py and test_launch_testing_guidance.py.
 """
 
 import importlib.util
@@ -13,12 +14,13 @@ import pytest
 launch = pytest.importorskip('launch')
 pytest.importorskip('launch_ros')
 
-LAUNCH_FILE = Path(__file__).resolve().parents[1] / 'launch' / 'guidance.launch.py'
+LAUNCH_DIR = Path(__file__).resolve().parents[1] / 'launch'
+LAUNCH_FILE = LAUNCH_DIR / 'guidance.launch.py'
 
 
-def load_description():
-    """Import the launch file and return its launch description."""
-    spec = importlib.util.spec_from_file_location('guidance_launch', LAUNCH_FILE)
+def load_description(path: Path = LAUNCH_FILE):
+    """Import a launch file and return its launch description."""
+    spec = importlib.util.spec_from_file_location(path.name.split('.')[0] + '_launch', path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.generate_launch_description()
@@ -36,3 +38,15 @@ def test_launch_file_declares_its_arguments_and_the_node():
     assert len(nodes) == 1
     assert nodes[0].node_executable == 'guidance_node'
     assert nodes[0].node_package == 'deepc_avoidance'
+    assert arguments['autostart'].default_value[0].text == 'true'
+
+
+def test_sim_launch_file_declares_the_contract_arguments():
+    from launch.actions import DeclareLaunchArgument
+
+    description = load_description(LAUNCH_DIR / 'sim.launch.py')
+    arguments = {e.name: e for e in description.entities if isinstance(e, DeclareLaunchArgument)}
+    assert {'scenario', 'method', 'sensor', 'namespace', 'real_time_factor',
+            'respawn'} <= set(arguments)
+    assert arguments['sensor'].default_value[0].text == 'markers'
+    assert arguments['respawn'].default_value[0].text == 'false'
