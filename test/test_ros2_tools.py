@@ -209,17 +209,25 @@ def test_ros2_lifecycle_set_and_get_through_every_transition():
         assert f'lifecycle: {state}' in out, out
 
 
-def test_ros2_run_sim_vehicle_publishes_odometry():
+def test_ros2_run_sim_vehicle_starts_once_a_plain_ros2_run_guidance_node_is_up():
     env = env_for(80)
-    proc = start('sim_run', env, '-p', 'wait_for_guidance:=0.0')
+    guidance = start('run', env)             # autostart: configured and active by itself
+    # (wall-clock guidance: no /clock subscriber to wait for, wait_for_subscribers 0)
+    sim = start('sim_run', env, '-p', 'wait_for_guidance:=60.0', '-p', 'wait_for_subscribers:=0')
     listener = Listener(80)
     try:
-        assert listener.spin(30.0, until=lambda: len(listener.odom) >= 5), 'no odom'
+        # sim_vehicle runs (odometry flows) only once guidance_node subscribes goal_pose and
+        # publishes guidance/turn_rate, i.e. once it is configured
+        assert listener.spin(45.0, until=lambda: len(listener.odom) >= 5), 'no odom'
         assert listener.odom[-1].header.frame_id == 'map'
+        assert ('/', 'guidance_node') in listener.nodes()
     finally:
         listener.close()
-        code, out = stop(proc)
-    assert code is not None and 'scenario single_circle' in out, out
+        sim_code, sim_out = stop(sim)
+        code, out = stop(guidance)
+    assert sim_code is not None and 'scenario single_circle' in sim_out, sim_out
+    assert 'no guidance found' not in sim_out, sim_out
+    assert code == 0 and 'lifecycle: active' in out, out
 
 
 def test_ros2_launch_guidance_in_a_namespace():
@@ -262,4 +270,7 @@ def test_every_ros2_command_of_the_readme_is_run():
         line = ' '.join(line.split())
         if line.startswith('ros2 '):
             written.add(line)
-    assert written == set(README_COMMANDS.values())
+    assert written <= set(README_COMMANDS.values()), written - set(README_COMMANDS.values())
+    flat = ' '.join(text.split())
+    for command in README_COMMANDS.values():
+        assert command in flat, command           # the list names only what the README says
