@@ -1,6 +1,8 @@
 """
-The package with the real ROS 2 command line: ``ros2 run``, ``ros2 launch``, ``ros2 param``,
-``ros2 lifecycle`` (the Jazzy tools; ``make test`` installs them from ``../shared/ros2-tools``).
+The package through the real ROS 2 command line (run, launch, param, lifecycle).
+
+``ros2 run``, ``ros2 launch``, ``ros2 param`` and ``ros2 lifecycle`` are the Jazzy tools;
+``make test`` installs them from ``../shared/ros2-tools``.
 
 Skipped, with the reason, where the tools are not installed. Each test runs on its own
 ``ROS_DOMAIN_ID`` with discovery on localhost, without the ``ros2`` daemon; ``ros2 launch`` is
