@@ -50,3 +50,52 @@ def test_sim_launch_file_declares_the_contract_arguments():
             'respawn'} <= set(arguments)
     assert arguments['sensor'].default_value[0].text == 'markers'
     assert arguments['respawn'].default_value[0].text == 'false'
+
+
+def sim_actions(**arguments):
+    """Evaluate sim.launch.py's node set-up for the given launch arguments."""
+    from launch import LaunchContext
+
+    spec = importlib.util.spec_from_file_location('sim_launch', LAUNCH_DIR / 'sim.launch.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    context = LaunchContext()
+    values = {'scenario': 'single_circle', 'method': 'geometric', 'sensor': 'markers',
+              'namespace': 'auv7', 'real_time_factor': '5.0', 'respawn': 'false',
+              'summary': '', 'log_level': 'info'}
+    values.update(arguments)
+    context.launch_configurations.update(values)
+    return module._nodes(context)
+
+
+def test_sim_launch_gives_the_guidance_the_scenario_parameters_on_sim_time():
+    from launch_ros.actions import Node
+
+    pytest.importorskip('ament_index_python')
+    try:
+        actions = sim_actions()
+    except Exception as exc:  # noqa: B902 - the package is not installed (no ament index)
+        pytest.skip(f'deepc_avoidance not found in the ament index: {exc}')
+    nodes = {a.node_executable: a for a in actions if isinstance(a, Node)}
+    assert set(nodes) == {'guidance_node', 'sim_vehicle'}
+    (guidance_params,) = nodes['guidance_node']._Node__parameters
+    values = {k[0].text if isinstance(k, tuple) else k: v for k, v in guidance_params.items()}
+    assert values.get('max_turn_rate') is not None and values.get('vehicle_length') is not None
+
+
+def test_sim_launch_refuses_bad_arguments_with_the_reason():
+    pytest.importorskip('ament_index_python')
+    for arguments, reason in (({'method': 'potential'}, 'method must be one of'),
+                              ({'sensor': 'lidar'}, 'sensor must be one of'),
+                              ({'real_time_factor': 'fast'}, 'real_time_factor'),
+                              ({'scenario': 'no_such_scenario'}, 'no such file'),
+                              ({'sensor': 'scan'}, 'sonar_obstacles')):
+        try:
+            sim_actions(**arguments)
+        except ValueError as exc:
+            assert reason in str(exc), (arguments, exc)
+        except Exception as exc:  # noqa: B902 - the package is not installed (no ament index)
+            pytest.skip(f'deepc_avoidance not found in the ament index: {exc}')
+        else:
+            if arguments != {'sensor': 'scan'}:     # scan is fine once sonar_obstacles exists
+                raise AssertionError(f'{arguments} accepted')
