@@ -39,8 +39,12 @@ except ImportError:
 pytestmark = [pytest.mark.integration,
               pytest.mark.skipif(ROS2 is None or not HAVE_LAUNCH, reason=REASON)]
 
-SPIN = ['--no-daemon', '--spin-time', '2']
-"""Options of the ``ros2 lifecycle``/``ros2 param`` calls: no daemon, time to discover."""
+SPIN = ['--no-daemon', '--spin-time']
+"""Options of the ``ros2 lifecycle``/``ros2 param`` calls: no daemon, time to discover (the
+value is added per try: ``SPIN_TIMES``)."""
+
+SPIN_TIMES = ('2', '3', '3')
+"""Discovery time of each try [s]: short first, longer while the node is "not found"."""
 
 README_COMMANDS = {
     'run': 'ros2 run deepc_avoidance guidance_node',
@@ -85,16 +89,17 @@ def argv(key: str, *extra: str, env: dict = None) -> list:
     return shlex.split(text) + list(extra)
 
 
-def ros2(key: str, env: dict, *extra: str, options=SPIN, tries: int = 3) -> str:
-    """Run a short ``ros2`` command (retried while discovery has not found the node)."""
+def ros2(key: str, env: dict, *extra: str, options=SPIN) -> str:
+    """Run a short ``ros2`` command (tried again while discovery has not found the node)."""
     words = argv(key, env=env)
-    command = words[:3] + list(options) + words[3:] + list(extra)
-    for _ in range(tries):
+    tries = SPIN_TIMES if options is SPIN else (None,)
+    for spin_time in tries:
+        opts = list(options) + ([spin_time] if spin_time is not None else [])
+        command = words[:3] + opts + words[3:] + list(extra)
         done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=60)
         out = done.stdout + done.stderr
         if 'Node not found' not in out:
-            return out
-        time.sleep(1.0)
+            break
     return out
 
 
