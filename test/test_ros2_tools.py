@@ -184,9 +184,9 @@ def test_ros2_run_gives_a_working_node_and_ros2_param_set_refuses_out_of_range()
     listener = Listener(78)
     try:
         assert listener.spin(30.0, until=lambda: listener.course, drive=True), 'no setpoint'
-        out = ros2('param_set', env, options=('--no-daemon',))
+        out = ros2('param_set', env)
         assert 'Setting parameter failed' in out and 'out of range' in out, out
-        out = ros2('param_get', env, options=('--no-daemon',))
+        out = ros2('param_get', env)
         assert '10.0' in out, out
         assert 'active [3]' in ros2('lc_get', env)           # autostart: configured, active
     finally:
