@@ -249,11 +249,7 @@ class GuidanceNode(LifecycleNode):
     # -- parameters -------------------------------------------------------------------------
 
     def _values(self, overrides: Optional[List[Parameter]] = None) -> Dict[str, Any]:
-        values = {name: self.get_parameter(name).value for name in NAMES}
-        for parameter in overrides or ():
-            if parameter.name in values:
-                values[parameter.name] = parameter.value
-        return values
+        return node_params.parameter_values(self, NAMES, overrides)
 
     def _on_set_parameters(self, parameters: List[Parameter]) -> SetParametersResult:
         """Refuse a parameter update that breaks a rule (the old values are kept)."""

@@ -54,6 +54,16 @@ def wants_help(argv: List[str]) -> bool:
     return '-h' in user_args or '--help' in user_args
 
 
+def parameter_values(node: Any, names: Iterable[str],
+                     overrides: Optional[Iterable[Any]] = None) -> Dict[str, Any]:
+    """Return the node's values of ``names``, with ``overrides`` (rclpy Parameters) applied."""
+    values = {name: node.get_parameter(name).value for name in names}
+    for parameter in overrides or ():
+        if parameter.name in values:
+            values[parameter.name] = parameter.value
+    return values
+
+
 def declare(node: Any, table: Iterable[Param], *,
             errors: Tuple[Type[BaseException], ...] = (Exception,)) -> Dict[str, Any]:
     """

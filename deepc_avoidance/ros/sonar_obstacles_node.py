@@ -197,11 +197,7 @@ class SonarObstaclesNode(LifecycleNode):
     # -- parameters -------------------------------------------------------------------------
 
     def _values(self, overrides: Optional[List[Parameter]] = None) -> Dict[str, Any]:
-        values = {p.name: self.get_parameter(p.name).value for p in PARAMETERS}
-        for parameter in overrides or ():
-            if parameter.name in values:
-                values[parameter.name] = parameter.value
-        return values
+        return node_params.parameter_values(self, (p.name for p in PARAMETERS), overrides)
 
     def _on_set_parameters(self, parameters: List[Parameter]) -> SetParametersResult:
         """Refuse an update that breaks a cross-parameter rule (old values kept)."""
