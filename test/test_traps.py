@@ -92,3 +92,38 @@ def test_the_u_seen_by_raw_scans_is_left_without_collision():
     s = load_scenario(os.path.join(SCENARIOS, 'scan_trap_u140.yaml'))
     row = run_offline(s, 'geometric').row
     assert not row['collision'] and row['reached'], row
+
+
+def test_a_latched_turn_is_reversed_when_its_circle_comes_to_cut_a_zone():
+    # Trap seed 799 (trap_cup_turn_reversed): the turn back was decided for the course of the
+    # moment and kept while the cup came into view. The turn still to go is checked again: a
+    # rock appearing on the right-hand turning circle (radius cruise / max rate = 20 m, centre
+    # (0, -20)) while the left-hand one (centre (0, 20)) stays clear reverses the latch.
+    import math
+    from deepc_avoidance.types import Obstacle
+    params = GuidanceParams()
+    g = Guidance(params)
+    g.set_world([], (0.0, 0.0))
+    state = VehicleState(0.0, 0.0, 0.0, 2.0, 0.0)
+    goal = (-100.0, -1.0)                                # just right of behind: turn right
+    assert g.step(state, goal).course_rad == pytest.approx(-0.75 * math.pi)
+    rock = Obstacle.circle('r', 20.0, -25.0, 3.0)       # its zone on the right-hand circle
+    g.set_world([rock], (0.0, 0.0))
+    assert g.step(state, goal).course_rad == pytest.approx(0.75 * math.pi)    # now left
+    # Hysteresis: with both circles clear again the reversed turn is kept, not flipped back.
+    g.set_world([], (0.0, 0.0))
+    assert g.step(state, goal).course_rad == pytest.approx(0.75 * math.pi)
+
+
+def test_a_latched_turn_is_not_reversed_into_a_worse_circle():
+    # Rocks on both turning circles, the left one deeper: the right turn stays latched.
+    import math
+    from deepc_avoidance.types import Obstacle
+    g = Guidance(GuidanceParams())
+    g.set_world([], (0.0, 0.0))
+    state = VehicleState(0.0, 0.0, 0.0, 2.0, 0.0)
+    goal = (-100.0, -1.0)
+    assert g.step(state, goal).course_rad == pytest.approx(-0.75 * math.pi)
+    g.set_world([Obstacle.circle('r', 20.0, -30.0, 3.0),      # grazes the right-hand circle
+                 Obstacle.circle('l', 0.0, 40.0, 3.0)], (0.0, 0.0))   # on the left-hand one
+    assert g.step(state, goal).course_rad == pytest.approx(-0.75 * math.pi)

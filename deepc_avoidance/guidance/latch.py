@@ -7,14 +7,20 @@ the latched side. A course near heading + 180 deg is ambiguous to any autopilot 
 wrap(course - yaw): as the gradient swings across the antipode the vehicle would turn left,
 right, left and keep going straight toward the obstacle. The latched direction is the shorter
 turn unless its turning circle (radius cruise / max_turn_rate, up to the new course) cuts into a
-single safety zone deeper than the other one does. The gradient itself is unchanged; the latch
-is released when the gradient is within 90 deg of the heading (either way), and by ``release``.
+single safety zone deeper than the other one does. While latched, the turn still to go is checked
+again at every step: the course can move on during the turn (a zone grows, a common zone opens,
+its way out points back), and the turn decided for the first course may then cut into a zone
+the other way round does not (trap Monte Carlo seed 799: a cup of rocks). The latched direction
+is reversed when its circle cuts into a single zone and the other one's stays at least a vehicle
+length further out (the hysteresis keeps it from flipping). The gradient itself is unchanged; the
+latch is released when the gradient is within 90 deg of the heading (either way), and by
+``release``.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Optional
+from typing import Dict, Optional
 
 from deepc_avoidance.geometry.zones import radial_distance, ZoneArrays
 from deepc_avoidance.types import GuidanceParams, wrap_angle
@@ -53,9 +59,36 @@ class TurnLatch:
         if to_go <= REVERSAL_RAD or to_go >= 2.0 * math.pi - REVERSAL_RAD:
             self.side = None
             return course
+        if len(leaves):
+            depth = arc_depths(delta, yaw, px, py, leaves, params)
+            if (depth[self.side] < 0.0
+                    and depth[-self.side] > depth[self.side] + params.vehicle_length_m):
+                self.side = -self.side
+                to_go = 2.0 * math.pi - to_go
         if to_go <= MAX_COURSE_OFFSET_RAD:
             return course
         return wrap_angle(yaw + self.side * MAX_COURSE_OFFSET_RAD)
+
+
+def arc_depths(delta: float, yaw: float, px: float, py: float, leaves: ZoneArrays,
+               params: GuidanceParams) -> Dict[float, float]:
+    """Return, per side (+1 left, -1 right), how deep [m] its turning circle cuts a zone.
+
+    The circle of radius cruise / max_turn_rate turning by ``delta`` that way; the value is the
+    smallest radial distance to a single zone along the arc (< 0: it cuts into one).
+    """
+    radius = params.cruise_speed_mps / params.max_turn_rate_radps
+    depth: Dict[float, float] = {}
+    for side in (1.0, -1.0):
+        angle = math.fmod(side * delta + 2.0 * math.pi, 2.0 * math.pi)
+        phi = np.linspace(0.0, angle, max(2, int(math.ceil(angle / 0.15)) + 1))
+        # centre of the turning circle on that side; positions along the arc
+        cx, cy = px - side * radius * math.sin(yaw), py + side * radius * math.cos(yaw)
+        heading = yaw + side * phi
+        arc = np.stack([cx + side * radius * np.sin(heading),
+                        cy - side * radius * np.cos(heading)], axis=-1)
+        depth[side] = float(np.min(radial_distance(arc, leaves)))
+    return depth
 
 
 def turn_direction(delta: float, yaw: float, px: float, py: float, leaves: ZoneArrays,
@@ -64,16 +97,7 @@ def turn_direction(delta: float, yaw: float, px: float, py: float, leaves: ZoneA
     short = 1.0 if delta >= 0.0 else -1.0
     if len(leaves) == 0:
         return short
-    radius = params.cruise_speed_mps / params.max_turn_rate_radps
-    depth = {}
-    for side, angle in ((short, abs(delta)), (-short, 2.0 * math.pi - abs(delta))):
-        phi = np.linspace(0.0, angle, max(2, int(math.ceil(angle / 0.15)) + 1))
-        # centre of the turning circle on that side; positions along the arc
-        cx, cy = px - side * radius * math.sin(yaw), py + side * radius * math.cos(yaw)
-        heading = yaw + side * phi
-        arc = np.stack([cx + side * radius * np.sin(heading),
-                        cy - side * radius * np.cos(heading)], axis=-1)
-        depth[side] = float(np.min(radial_distance(arc, leaves)))
+    depth = arc_depths(delta, yaw, px, py, leaves, params)
     if depth[short] >= 0.0 or depth[short] >= depth[-short]:
         return short
     return -short

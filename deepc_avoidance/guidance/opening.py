@@ -133,7 +133,11 @@ class OpenedZones:
         return bool(self._kept)
 
     def _keep_walls(self, zone: SafetyZone, row: Row, obstacles: Iterable[Obstacle]) -> None:
-        """Keep the static walls of an opened common zone while the vehicle is inside it."""
+        """Keep the static walls of an opened common zone while the vehicle is inside it.
+
+        Every opened group, however it is left (trap seed 31: a cup left by its exit point lost
+        its rocks out of the sonar's view while the vehicle went round it).
+        """
         members = set(zone.members)
         walls = tuple(o for o in obstacles if o.key in members
                       and math.hypot(o.vx_mps, o.vy_mps) <= STATIC_MPS)
@@ -158,8 +162,7 @@ class OpenedZones:
             if inside and (z.key in self.open or z.key not in self._known):
                 opened.add(z.key)
                 self._opened_at.setdefault(z.key, dist_goal)
-                if z.key in self._route:
-                    self._keep_walls(z, row, obstacles)
+                self._keep_walls(z, row, obstacles)
         for key, (walls, row, dead) in list(self._kept.items()):
             if dead or key in opened:
                 continue
