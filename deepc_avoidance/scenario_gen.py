@@ -33,6 +33,12 @@ with the sonar range drawn from 70-150 m (a short sonar sees the dead end only f
 and in one scenario in three a sea current up to 0.2 m/s. Start and goal are checked clear of
 every zone as below.
 
+Currents (``generate_current_scenario(seed)``, ``benchmark --random N --currents``, names
+``current_<seed>``; the flyability suite of issue 18, flown at ``--vehicle-turn-rate 0.5``): the
+ordinary scenario's layout with a sea current in every scenario, 0.05-0.5 m/s (a quarter of the
+cruise speed) in any direction, time-varying in three in ten with its peak within 0.5 m/s, and
+ellipses no longer than 4:1 (b from a / 4 to 0.8 a).
+
 Feasible by construction (checked; candidates that fail are drawn again, deterministically):
 
 * start and goal stay outside every safety zone over the whole run: for every obstacle and every
@@ -180,11 +186,18 @@ def zones_clear(raw_obstacles: Sequence[Dict[str, Any]], start_xy: Tuple[float, 
     return True
 
 
-def _draw_shape(rng: np.random.Generator) -> Dict[str, Any]:
+CURRENTS_MAX_MPS = 0.5
+"""Largest sea current of the currents suite [m/s]."""
+
+CURRENTS_MAX_ASPECT = 4.0
+"""Longest ellipse a / b of the currents suite."""
+
+
+def _draw_shape(rng: np.random.Generator, max_aspect: Optional[float] = None) -> Dict[str, Any]:
     if rng.random() < 0.6:
         return {'radius': _r(rng.uniform(4.0, 20.0))}
     a = rng.uniform(8.0, 35.0)
-    b = rng.uniform(3.0, 0.8 * a)
+    b = rng.uniform(3.0 if max_aspect is None else max(3.0, a / max_aspect), 0.8 * a)
     return {'a': _r(a), 'b': _r(b), 'yaw': _r(rng.uniform(-math.pi, math.pi))}
 
 
@@ -192,30 +205,40 @@ def _extent(obstacle: Dict[str, Any]) -> float:
     return float(obstacle.get('radius', obstacle.get('a', 0.0)))
 
 
-def _draw_current(rng: np.random.Generator
+def _draw_current(rng: np.random.Generator, always: bool = False,
+                  max_mps: float = MAX_CURRENT_MPS
                   ) -> Tuple[Optional[Dict[str, float]], Tuple[float, float]]:
-    """Draw the sea current of half the scenarios: (current mapping or None, peak [m/s])."""
-    if rng.random() >= 0.5:
+    """Draw the sea current of half the scenarios: (current mapping or None, peak [m/s]).
+
+    ``always`` (the currents suite): every scenario, peak speed within ``max_mps``.
+    """
+    if not always and rng.random() >= 0.5:
         return None, (0.0, 0.0)
-    speed = rng.uniform(0.05, MAX_CURRENT_MPS)
+    speed = rng.uniform(0.05, max_mps)
     angle = rng.uniform(-math.pi, math.pi)
     current = {'vx': _r(speed * math.cos(angle)), 'vy': _r(speed * math.sin(angle))}
     amplitude = 0.0
     if rng.random() < 0.3:
         amplitude = _r(rng.uniform(0.1, 0.5))
-        current.update(amplitude=amplitude, period=_r(rng.uniform(120.0, 600.0)))
+        if always:
+            amplitude = _r(min(amplitude, max_mps / speed - 1.0 - 1e-3))
+        if amplitude > 0.0:
+            current.update(amplitude=amplitude, period=_r(rng.uniform(120.0, 600.0)))
+        else:
+            amplitude = 0.0
     return current, (current['vx'] * (1.0 + amplitude), current['vy'] * (1.0 + amplitude))
 
 
 def _draw_obstacles(rng: np.random.Generator, distance: float, u: np.ndarray, n: np.ndarray,
                     goal: Tuple[float, float], max_time: float,
-                    peak_current: Tuple[float, float]) -> List[Dict[str, Any]]:
+                    peak_current: Tuple[float, float],
+                    max_aspect: Optional[float] = None) -> List[Dict[str, Any]]:
     """Draw 2-8 obstacles clear of start and goal (see the module docstring)."""
     start = np.zeros(2)
     obstacles: List[Dict[str, Any]] = []
     for _ in range(int(rng.integers(2, 9))):
         for _draw in range(MAX_DRAWS):
-            ob = _draw_shape(rng)
+            ob = _draw_shape(rng, max_aspect)
             if obstacles and rng.random() < 0.25:
                 # next to an earlier obstacle: zones overlap (their gap < the two margins)
                 other = obstacles[int(rng.integers(len(obstacles)))]
@@ -238,12 +261,14 @@ def _draw_obstacles(rng: np.random.Generator, distance: float, u: np.ndarray, n:
     return obstacles
 
 
-def generate_dict(seed: int) -> Dict[str, Any]:
+def generate_dict(seed: int, *, currents: bool = False) -> Dict[str, Any]:
     """
     Return the scenario document (YAML-ready mapping) of ``seed``; see the module docstring.
 
     Args:
         seed: any non-negative integer; the same seed gives the identical document.
+        currents: the currents suite (``current_<seed>``: a current in every scenario up to
+            0.5 m/s, ellipses up to 4:1) instead of the ordinary one.
 
     Returns:
         A mapping in the scenario-file format of INTERFACE.md.
@@ -253,7 +278,8 @@ def generate_dict(seed: int) -> Dict[str, Any]:
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f'seed must be a non-negative integer, got {seed!r}')
-    rng = np.random.default_rng(int(seed))
+    rng = np.random.default_rng([int(seed), 18] if currents else int(seed))
+    max_current = CURRENTS_MAX_MPS if currents else MAX_CURRENT_MPS
     distance = rng.uniform(350.0, 550.0)                     # start-goal distance [m]
     bearing = rng.uniform(-math.pi, math.pi)                 # direction of the goal [rad]
     u = np.array([math.cos(bearing), math.sin(bearing)])     # along track
@@ -261,23 +287,29 @@ def generate_dict(seed: int) -> Dict[str, Any]:
     goal = (_r(distance * u[0]), _r(distance * u[1]))
     yaw = _r(bearing + rng.uniform(-0.3, 0.3))
 
-    current, peak_current = _draw_current(rng)
+    if currents:
+        current, peak_current = _draw_current(rng, True, CURRENTS_MAX_MPS)
+    else:
+        current, peak_current = _draw_current(rng)
 
     # max time: the track at the worst head current, doubled for detours, plus a margin
-    max_time = _r(math.ceil(2.0 * distance / (CRUISE_SPEED_MPS - MAX_CURRENT_MPS * 1.5)
+    max_time = _r(math.ceil(2.0 * distance / (CRUISE_SPEED_MPS - max_current * 1.5)
                             / 10.0) * 10.0 + 120.0)
     sonar = {'range': 150.0, 'fov_deg': 120.0, 'rate_hz': 2.0,
              'noise_std': 0.5 if rng.random() < 0.25 else 0.0,
              'dropout': 0.1 if rng.random() < 0.25 else 0.0}
 
-    obstacles = _draw_obstacles(rng, distance, u, n, goal, max_time, peak_current)
+    obstacles = _draw_obstacles(rng, distance, u, n, goal, max_time, peak_current,
+                                CURRENTS_MAX_ASPECT if currents else None)
     while obstacles and not zones_clear(obstacles, (0.0, 0.0), (goal[0], goal[1]),
                                         peak_current, max_time):
         obstacles.pop()
 
+    kind = 'current' if currents else 'random'
     doc: Dict[str, Any] = {
-        'name': f'random_{int(seed)}',
-        'description': f'scenario_gen seed {int(seed)}: {len(obstacles)} obstacles',
+        'name': f'{kind}_{int(seed)}',
+        'description': (f'scenario_gen {"currents " if currents else ""}seed {int(seed)}: '
+                        f'{len(obstacles)} obstacles'),
         'vehicle': {'x': 0.0, 'y': 0.0, 'yaw': yaw, 'length': VEHICLE_LENGTH_M,
                     'cruise_speed': CRUISE_SPEED_MPS, 'max_turn_rate': MAX_TURN_RATE_RADPS},
         'goal': {'x': goal[0], 'y': goal[1]},
@@ -371,6 +403,11 @@ def generate_trap_scenario(seed: int) -> Scenario:
 def generate_scenario(seed: int) -> Scenario:
     """Return the validated random scenario of ``seed`` (same seed, identical scenario)."""
     return parse_scenario(generate_dict(seed), default_name=f'random_{int(seed)}')
+
+
+def generate_current_scenario(seed: int) -> Scenario:
+    """Return the validated scenario of ``seed`` of the currents suite (``current_<seed>``)."""
+    return parse_scenario(generate_dict(seed, currents=True), default_name=f'current_{int(seed)}')
 
 
 def generate_suite(count: int, seed: int = 0, *, traps: bool = False) -> List[Scenario]:

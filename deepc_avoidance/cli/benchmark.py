@@ -104,6 +104,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--traps', action='store_true',
                    help='with --random: dead ends (U walls, cups of rocks; scenario_gen traps, '
                         'named trap_<seed>) instead of the ordinary random scenarios')
+    p.add_argument('--currents', action='store_true',
+                   help='with --random: the flyability suite (scenario_gen currents, named '
+                        'current_<seed>): a sea current in every scenario up to 0.5 m/s in any '
+                        'direction, ellipses up to 4:1; fly it with --vehicle-turn-rate 0.5 '
+                        'and read the "max |r| out" / "> design out" columns')
     p.add_argument('--method', nargs='+', action='extend', metavar='M', default=[],
                    choices=BENCHMARK_METHODS,
                    help=f'methods (default all: {" ".join(BENCHMARK_METHODS)}); may be repeated')
@@ -195,7 +200,7 @@ def _suite(args: argparse.Namespace, methods: List[str], scenarios: List[Scenari
     plotted = min(len(sources), MAX_PLOTTED_SCENARIOS) if args.plot else 0
     tasks = suite_tasks(sources, methods, turn_rate_radps=args.vehicle_turn_rate,
                         max_time_s=args.max_time, plotted=plotted, traps=args.traps,
-                        sensor=args.sensor)
+                        sensor=args.sensor, currents=args.currents)
     results = run_tasks(tasks, args.workers,
                         progress=None if args.no_progress else _progress_bar)
     rows = [r for r, _ in results]
@@ -240,6 +245,10 @@ def _main(argv: Optional[Sequence[str]]) -> int:
         raise UsageError('--seed needs --random N')
     if args.traps and args.random is None:
         raise UsageError('--traps needs --random N')
+    if args.currents and args.random is None:
+        raise UsageError('--currents needs --random N')
+    if args.currents and args.traps:
+        raise UsageError('--currents and --traps cannot be combined')
     files = list(args.scenario)
     if not files and args.random is None:
         files = library_files()

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, Dict, Iterable, List, Sequence, Tuple
 
+from deepc_avoidance.types import GuidanceParams
 import numpy as np
+
+DESIGN_TURN_RATE_RADPS = GuidanceParams().design_turn_rate_radps
+"""The default design turn rate [rad/s] the flyability columns compare with."""
 
 
 def fmt(value: Any, spec: str) -> str:
@@ -66,7 +71,10 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
     contradicts the scenario's ``expect``), errors, near_misses (sum),
     side_switches (sum), max_abs_turn_rate (max), mean of the per-run peaks, and
     ``path_vs_dipole``: the mean ratio path / dipole path over the scenarios both solved
-    (reached, no collision), with ``shorter_or_equal`` of those and their count ``paired``.
+    (reached, no collision), with ``shorter_or_equal`` of those and their count ``paired``;
+    flyability: ``max_r_outside`` (max over the runs of the peak |r| outside every zone) and
+    ``over_design`` (runs whose peak |r| outside every zone exceeds the design rate
+    min(DESIGN_TURN_RATE_RADPS, the run's max_turn_rate)).
     """
     methods: List[str] = []
     for r in rows:
@@ -79,6 +87,11 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
         mine = [r for r in rows if r['method'] == m]
         ok = [r for r in mine if r['reached'] and not r['collision']]
         peaks = [r['max_abs_turn_rate'] for r in mine if r['max_abs_turn_rate'] is not None]
+        outside = [r['max_abs_turn_rate_outside'] for r in mine
+                   if r.get('max_abs_turn_rate_outside') is not None]
+        over = sum(1 for r in mine if r.get('max_abs_turn_rate_outside') is not None
+                   and r['max_abs_turn_rate_outside'] > min(
+                       DESIGN_TURN_RATE_RADPS, r.get('max_turn_rate') or math.inf) + 1e-9)
         ratios = [r['path_length'] / dipole[r['scenario']]['path_length'] for r in ok
                   if r['scenario'] in dipole and dipole[r['scenario']]['path_length'] > 0.0]
         out.append({
@@ -91,6 +104,8 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
             'side_switches': sum(r['side_switches'] or 0 for r in mine),
             'max_abs_turn_rate': max(peaks) if peaks else None,
             'mean_peak_turn_rate': float(np.mean(peaks)) if peaks else None,
+            'max_r_outside': max(outside) if outside else None,
+            'over_design': over if outside else None,
             'path_vs_dipole': float(np.mean(ratios)) if ratios else None,
             'shorter_or_equal': sum(1 for x in ratios if x <= 1.0 + 1e-9),
             'paired': len(ratios),
@@ -105,6 +120,7 @@ SUMMARY_COLUMNS = (
     ('near_misses', 'near misses', 'd'), ('side_switches', 'side sw.', 'd'),
     ('max_abs_turn_rate', 'max peak |r|', '.3f'),
     ('mean_peak_turn_rate', 'mean peak |r|', '.3f'),
+    ('max_r_outside', 'max |r| out', '.3f'), ('over_design', '> design out', 'd'),
     ('path_vs_dipole', 'path / dipole', '.3f'), ('shorter_or_equal', '<= dipole', 'd'),
     ('paired', 'paired', 'd'))
 

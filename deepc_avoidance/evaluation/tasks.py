@@ -30,6 +30,7 @@ CONTRACT_FIELDS = ('scenario', 'method', 'reached', 'collision', 'min_clearance'
 """Fields every row has (INTERFACE.md "Run results")."""
 
 EXTRA_FIELDS = ('chatter_per_min', 'side_switches', 'near_misses', 'duration', 'seed',
+                'max_abs_turn_rate_outside', 'max_abs_yaw_rate', 'max_course_step',
                 'max_turn_rate', 'failure', 'as_expected', 'goal_required')
 """Fields the benchmark adds."""
 
@@ -51,6 +52,8 @@ class Task:
     :ivar traps: a seed draws a dead end (``scenario_gen.generate_trap_scenario``).
     :ivar sensor: ``markers`` or ``scan`` (raw scans through the ``sonar_obstacles`` core);
         None: the scenario's own (``sim.runner.sensor_of``).
+    :ivar currents: a seed draws from the currents suite
+        (``scenario_gen.generate_current_scenario``).
     """
 
     index: int
@@ -61,6 +64,7 @@ class Task:
     keep_trajectory: bool = False
     traps: bool = False
     sensor: Optional[str] = None
+    currents: bool = False
 
 
 Outcome = Tuple[Dict[str, Any], Optional[Dict[str, Any]]]
@@ -109,8 +113,12 @@ def run_task(task: Task) -> Tuple[int, Dict[str, Any], Optional[Dict[str, Any]]]
     seed: Optional[int] = None
     if isinstance(task.source, int):
         seed = task.source
-        scenario = (scenario_gen.generate_trap_scenario(seed) if task.traps
-                    else scenario_gen.generate_scenario(seed))
+        if task.traps:
+            scenario = scenario_gen.generate_trap_scenario(seed)
+        elif task.currents:
+            scenario = scenario_gen.generate_current_scenario(seed)
+        else:
+            scenario = scenario_gen.generate_scenario(seed)
     else:
         scenario = task.source
     scenario = with_turn_rate(scenario, task.turn_rate_radps)
@@ -162,14 +170,15 @@ def run_tasks(tasks: Sequence[Task], workers: int, *,
 def suite_tasks(sources: Sequence[Union[Scenario, int]], methods: Sequence[str], *,
                 turn_rate_radps: Optional[float] = None, max_time_s: Optional[float] = None,
                 plotted: int = 0, traps: bool = False,
-                sensor: Optional[str] = None) -> List[Task]:
+                sensor: Optional[str] = None, currents: bool = False) -> List[Task]:
     """Return the tasks of every (source, method) pair; the first ``plotted`` keep paths.
 
-    ``traps``: the seeds among the sources draw dead ends instead of ordinary scenarios.
+    ``traps``: the seeds among the sources draw dead ends instead of ordinary scenarios;
+    ``currents``: they draw from the currents suite.
     """
     tasks: List[Task] = []
     for si, src in enumerate(sources):
         for m in methods:
             tasks.append(Task(len(tasks), src, m, turn_rate_radps, max_time_s, si < plotted,
-                              traps, sensor))
+                              traps, sensor, currents))
     return tasks

@@ -15,6 +15,13 @@ and the extras
                       3 zone radii of it; side = sign of cross(goal direction, vehicle->obstacle),
                       defined when that lateral offset exceeds the obstacle's smaller semi-axis
     duration          simulated time of the run [s]
+and, from the offline runner (``flyability``, issue 18):
+    max_abs_turn_rate_outside   peak |r| [rad/s] over the ticks with the vehicle outside every
+                                safety zone (the flyability bound's domain; 0.0 if none)
+    max_abs_yaw_rate            peak |yaw rate| [rad/s] of the simulated vehicle itself
+    max_course_step             largest change [rad] of the course setpoint between two ticks
+                                (a zone appearing or changing; what r leaves to the heading
+                                feedback wrap(course - yaw))
 
 ``min_clearance`` is the smallest signed distance between the vehicle's position and any true
 obstacle boundary (negative = inside), ``collision = min_clearance < vehicle_length / 2``.
@@ -179,6 +186,30 @@ def result_row(scenario: Scenario, method: str, *, t_s: Sequence[float],
         'near_misses': near_misses(clear),
         'side_switches': side_switches(scenario, t, x_m, y_m, safety_factor=safety_factor),
         'duration': duration,
+    }
+
+
+def flyability(turn_rate_radps: Sequence[float], inside_zone: Sequence[bool],
+               course_rad: Sequence[float], yaw_rate_radps: Sequence[float]) -> Dict[str, float]:
+    """Return the flyability fields of a run (module docstring), per tick and per sample.
+
+    :param turn_rate_radps: the published turn-rate setpoints, one per tick.
+    :param inside_zone: per tick, whether the vehicle was inside a safety zone.
+    :param course_rad: the published course setpoints, one per tick.
+    :param yaw_rate_radps: the vehicle's yaw rate per simulation sample.
+    """
+    r = np.abs(np.asarray(turn_rate_radps, float))
+    out = ~np.asarray(inside_zone, bool)[:len(r)]
+    r_out = r[:len(out)][out & np.isfinite(r[:len(out)])]
+    yaw = np.abs(np.asarray(yaw_rate_radps, float))
+    yaw = yaw[np.isfinite(yaw)]
+    c = np.asarray(course_rad, float)
+    steps = np.abs(np.angle(np.exp(1j * np.diff(c)))) if len(c) > 1 else np.zeros(0)
+    steps = steps[np.isfinite(steps)]
+    return {
+        'max_abs_turn_rate_outside': float(np.max(r_out)) if len(r_out) else 0.0,
+        'max_abs_yaw_rate': float(np.max(yaw)) if len(yaw) else 0.0,
+        'max_course_step': float(np.max(steps)) if len(steps) else 0.0,
     }
 
 

@@ -30,6 +30,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 from deepc_avoidance.adapters import CurrentSample, GoalSample, MarkerUpdate, OdomSample
 from deepc_avoidance.params import scenario_session_params, SessionParams
 from deepc_avoidance.session import GuidanceSession
+from deepc_avoidance.sim.metrics import flyability
 from deepc_avoidance.sim.scan_sensor import ScanSensor
 from deepc_avoidance.sim.scenario import Scenario
 from deepc_avoidance.sim.sonar import SonarDetection
@@ -270,4 +271,6 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
     result.zones = session.zones
     result.row = sim.result_row(method, turn_rate_setpoints_radps=result.turn_rate_radps,
                                 step_us=result.step_us, safety_factor=sp.guidance.safety_factor)
+    result.row.update(flyability(result.turn_rate_radps, result.inside_zone, result.course_rad,
+                                 result.r_radps))
     return result
