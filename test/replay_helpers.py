@@ -138,7 +138,7 @@ def error_cases(tmp_path):
     data = next(good.glob('*.mcap')).read_bytes()
     truncated = tmp_path / 'truncated'
     shutil.copytree(good, truncated)
-    next(truncated.glob('*.mcap')).write_bytes(data[:len(data) * 2 // 3])
+    next(truncated.glob('*.mcap')).write_bytes(data[:40])  # cut before any message
     corrupt = tmp_path / 'corrupt.mcap'
     damaged = bytearray(data)
     middle = chunk_middle(next(good.glob('*.mcap')))  # inside the compressed message data

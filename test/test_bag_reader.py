@@ -81,17 +81,30 @@ def test_missing_path_and_non_bag_directory(tmp_path):
 
 
 @pytest.mark.parametrize('keep', [0.5, 0.98])
-def test_truncated_mcap_is_a_clear_corrupt_error(tmp_path, keep):
+def test_truncated_mcap_is_recovered_or_refused_on_request(tmp_path, keep):
     write_mcap_dir(tmp_path / 'bag', input_records())
+    _, reference = read_all(tmp_path / 'bag')
     (mcap,) = list((tmp_path / 'bag').glob('*.mcap'))
     data = mcap.read_bytes()
     mcap.write_bytes(data[:int(len(data) * keep)])
+    with B.BagReader(tmp_path / 'bag') as reader:
+        messages = list(reader.messages())
+        recovery = reader.recovery
+    assert recovery is not None and recovery.messages == len(messages) > 0
+    # What is recovered is the front of the recording, byte for byte.
+    assert [(m.topic, m.log_time_ns, m.data) for m in messages] == [
+        (m.topic, m.log_time_ns, m.data) for m in reference[:len(messages)]]
+    assert recovery.expected_messages == len(reference)
+    assert '\n' not in recovery.describe() and 'recovered' in recovery.describe()
     with pytest.raises(B.BagCorruptError) as err:
-        read_all(tmp_path / 'bag')
+        B.BagReader(tmp_path / 'bag', recover_damage=False)
     assert '\n' not in str(err.value) and 'cannot read bag' in str(err.value)
     bare = tmp_path / 'cut.mcap'
     bare.write_bytes(data[:int(len(data) * keep)])
-    with pytest.raises(B.BagCorruptError):
+    _, bare_messages = read_all(bare)
+    assert [m.data for m in bare_messages] == [m.data for m in messages]
+    bare.write_bytes(data[:40])  # magic and header only: nothing to recover
+    with pytest.raises(B.BagCorruptError, match='no complete message'):
         read_all(bare)
 
 

@@ -4,7 +4,11 @@ Reading rosbag2 recordings of the contract topics (no rclpy).
 Reading: a rosbag2 directory (``metadata.yaml`` + MCAP or sqlite3 storage) or a bare ``.mcap``
 file, opened with ``rosbags.highlevel.AnyReader``; a bare ``.mcap`` file that rosbags cannot read
 (another profile than ``ros2``, written by another tool) is read with ``mcap`` + the
-``mcap_ros2`` decoder instead. The contract topics are found as ``bag/topics.py`` says.
+``mcap_ros2`` decoder instead. A damaged bag (an MCAP file cut by a power loss, a rosbag2
+directory whose ``metadata.yaml`` was never written, a sqlite3 bag torn in its last transaction)
+is recovered as ``bag/recovery.py`` says: every complete message before the damage is read, and
+``BagReader.recovery`` says what was recovered and lost. The contract topics are found as
+``bag/topics.py`` says.
 Messages come out in log-time order as deserialised
 objects whose field names are those of the rclpy messages (``header.stamp.sec``, ...).
 
@@ -22,6 +26,7 @@ from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 from deepc_avoidance.bag.errors import (BagCorruptError, BagError, BagNotFoundError,
                                         NoOdometryError)
 from deepc_avoidance.bag.messages import jazzy_typestore
+from deepc_avoidance.bag.recovery import recover, RecoveredBag, Recovery, sqlite3_mismatch
 from deepc_avoidance.bag.topics import resolve_topics
 from rosbags.highlevel import AnyReader
 
@@ -146,25 +151,97 @@ class _McapSource:
         self.file.close()
 
 
-def _open_source(path: Path) -> Any:
-    """Open ``path`` with rosbags, or with mcap for a bare ``.mcap`` rosbags cannot read."""
+class _RecoveredSource:
+    """The messages ``bag/recovery.py`` read back from a damaged bag (held in memory)."""
+
+    def __init__(self, bag: RecoveredBag) -> None:
+        self.bag = bag
+        self.topics = dict(bag.topics)
+        self.counts: Dict[str, int] = {}
+        for m in bag.messages:
+            self.counts[m.topic] = self.counts.get(m.topic, 0) + 1
+        self.start_ns = bag.recovery.start_ns
+        self.end_ns = bag.recovery.end_ns + 1
+
+    def known_types(self) -> List[str]:
+        """Return the message types this source can deserialise."""
+        return sorted(set(self.bag.typestore.fielddefs) | set(jazzy_typestore().fielddefs))
+
+    def typestore_for(self, msgtype: str) -> Any:
+        """Return the typestore defining ``msgtype`` as the bag does."""
+        own = self.bag.typestore
+        return own if msgtype in own.fielddefs else jazzy_typestore()
+
+    def iterate(self, topics: Sequence[str]) -> Iterator[Tuple[str, str, int, bytes, Any]]:
+        """Yield (topic, msgtype, log_time_ns, data, msg) of ``topics`` in log-time order."""
+        wanted = set(topics)
+        for m in self.bag.messages:
+            if m.topic not in wanted:
+                continue
+            try:
+                msg = self.typestore_for(m.msgtype).deserialize_cdr(m.data, m.msgtype)
+            except Exception as err:  # noqa: B902 - rosbags raises several kinds on garbage
+                raise BagCorruptError(
+                    f'message on {m.topic} at log time {m.log_time_ns} ns cannot be decoded: '
+                    f'{err}') from None
+            yield m.topic, m.msgtype, m.log_time_ns, m.data, msg
+
+    def close(self) -> None:
+        """Release nothing: the recovered messages are in memory."""
+
+
+def _storage_kind(path: Path) -> str:
+    """Return ``'mcap'``, ``'sqlite3'`` or ``''`` for the storage files at ``path``."""
+    if path.is_file():
+        return {'.mcap': 'mcap', '.db3': 'sqlite3'}.get(path.suffix, '')
+    if any(path.glob('*.mcap')):
+        return 'mcap'
+    return 'sqlite3' if any(path.glob('*.db3')) else ''
+
+
+def _recovered(path: Path, why: str, need_damage: bool, first: Exception) -> '_RecoveredSource':
+    """Recover a damaged bag; with ``need_damage``, an intact storage raises ``first``."""
+    bag = recover(path, why)
+    if need_damage and bag.recovery.damage == why:  # storage intact: not a damage we recover
+        raise BagCorruptError(f'{path}: cannot read bag: {first}') from None
+    return _RecoveredSource(bag)
+
+
+def _open_source(path: Path, recover_damage: bool = True) -> Any:
+    """
+    Open ``path`` with rosbags, or with mcap for a bare ``.mcap`` rosbags cannot read.
+
+    A damaged bag is recovered (``recover_damage``) or refused.
+    """
     if not path.exists():
         raise BagNotFoundError(f'{path}: no such file or directory')
+    kind = _storage_kind(path)
     if path.is_dir() and not (path / 'metadata.yaml').is_file():
-        raise BagNotFoundError(f'{path}: not a rosbag2 directory (no metadata.yaml)')
+        if not kind or not recover_damage:
+            raise BagNotFoundError(f'{path}: not a rosbag2 directory (no metadata.yaml)')
+        return _RecoveredSource(recover(path, 'metadata.yaml missing (the recorder never '
+                                              'finished)'))
     if path.is_file() and path.suffix == '.bag':
         raise BagError(f'{path}: ROS 1 bags are not supported (convert with rosbags-convert)')
     if path.is_file() and path.suffix not in ('.mcap', '.db3'):
         raise BagNotFoundError(f'{path}: not a bag (expected a rosbag2 directory or a .mcap)')
     try:
-        return _RosbagsSource(path)
+        source = _RosbagsSource(path)
     except Exception as err:  # rosbags raises AnyReaderError, KeyError, ValueError, ...
         first = err
+    else:
+        mismatch = sqlite3_mismatch(path, source.counts) if kind == 'sqlite3' else None
+        if mismatch is None or not recover_damage:
+            return source
+        source.close()
+        return _RecoveredSource(recover(path, mismatch))
     if path.is_file() and path.suffix == '.mcap':
         try:
             return _McapSource(path)
         except Exception:  # noqa: B902 - the rosbags error below is the more useful one
             pass
+    if recover_damage and kind:
+        return _recovered(path, str(first), True, first)
     raise BagCorruptError(f'{path}: cannot read bag: {first}') from None
 
 
@@ -180,15 +257,21 @@ class BagReader:
 
     :param path: rosbag2 directory or bare ``.mcap`` file.
     :param topics: role -> topic overrides (roles of ``ROLE_SUFFIX_TYPE``).
+    :param recover_damage: read what a damaged bag still holds (``recovery`` then says what);
+        False: refuse it with ``BagCorruptError``.
+    :ivar recovery: None for an intact bag; what was recovered and lost of a damaged one.
     :raises BagError: ``BagNotFoundError``, ``BagCorruptError``, ``NoOdometryError``,
         ``WrongTopicTypeError``, ``UnknownMessageTypeError`` or ``TopicError``.
     """
 
     def __init__(self, path: os.PathLike | str, *,
-                 topics: Optional[Mapping[str, str]] = None) -> None:
+                 topics: Optional[Mapping[str, str]] = None,
+                 recover_damage: bool = True) -> None:
         """Open the bag and resolve the contract topics."""
         self.path = Path(path)
-        self._source = _open_source(self.path)
+        self._source = _open_source(self.path, recover_damage)
+        self.recovery: Optional[Recovery] = (self._source.bag.recovery if isinstance(
+            self._source, _RecoveredSource) else None)
         try:
             self.topics: Dict[str, str] = resolve_topics(
                 self._source.topics, topics, self._source.known_types())

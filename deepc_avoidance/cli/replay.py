@@ -5,7 +5,10 @@ The library is ``deepc_avoidance.replay`` (fixed-rate replay, ``--compare`` agai
 recorded ``guidance/*`` topics, summary, plot, parameters files); this command parses the
 arguments, calls it, writes the outputs atomically and prints the verdict.
 
-Exit status: 0 success, 1 ``--compare`` beyond tolerance, 2 bad input (one line on stderr).
+Exit status: 0 success, 1 ``--compare`` beyond tolerance, 2 bad input (one line on stderr),
+3 recovered: the bag was damaged (truncated, torn, no ``metadata.yaml``), every complete message
+before the damage was replayed (and ``--compare`` passed on them); one warning line on stderr
+says how many messages, which log-time span and what was lost.
 """
 
 from __future__ import annotations
@@ -32,6 +35,7 @@ from deepc_avoidance.types import METHODS
 EXIT_OK = 0
 EXIT_COMPARE_FAILED = 1
 EXIT_ERROR = 2
+EXIT_RECOVERED = 3
 
 
 def _progress_bar(total: int, desc: str) -> Any:
@@ -46,7 +50,11 @@ def build_parser() -> argparse.ArgumentParser:
         description='Replay a recorded bag offline (no DDS) through the guidance, '
                     'deterministically, on bag time at rate_hz.',
         epilog='Exit status: 0 success, 1 --compare beyond tolerance, 2 bad input '
-               '(one line on stderr). Outputs are written to temporary files and moved into '
+               '(one line on stderr), 3 recovered: the bag is damaged (cut by a power loss, '
+               'torn, no metadata.yaml) and everything before the damage was replayed '
+               '(--compare on that part passed); a warning line on stderr says how many '
+               'messages and which time span were recovered and what was lost. Outputs are '
+               'written to temporary files and moved into '
                'place only when everything succeeded.')
     p.add_argument('bag', metavar='BAG',
                    help='rosbag2 directory (mcap or sqlite3 storage) or a bare .mcap file')
@@ -150,7 +158,7 @@ def _stage_outputs(args: argparse.Namespace, info: Dict[str, Any], result: Repla
 
 
 def _report(info: Dict[str, Any], params: SessionParams, wall_s: float,
-            cmp_result: Optional[CompareResult]) -> int:
+            cmp_result: Optional[CompareResult], recovered: bool) -> int:
     """Print the one-line result (and the comparison); return the exit status."""
     speed = info.get('speed_x')
     print(f'replay: {info["setpoints"]} setpoints in {info["ticks"]} ticks from '
@@ -161,8 +169,9 @@ def _report(info: Dict[str, Any], params: SessionParams, wall_s: float,
                     if state != 'ok'))
     if cmp_result is not None:
         print(cmp_result.describe())
-        return EXIT_OK if cmp_result.passed else EXIT_COMPARE_FAILED
-    return EXIT_OK
+        if not cmp_result.passed:
+            return EXIT_COMPARE_FAILED
+    return EXIT_RECOVERED if recovered else EXIT_OK
 
 
 def run(args: argparse.Namespace) -> int:
@@ -175,6 +184,9 @@ def run(args: argparse.Namespace) -> int:
     writer: Optional[BagWriter] = None
     try:
         with BagReader(args.bag, topics=overrides) as reader:
+            recovery = reader.recovery
+            if recovery is not None:
+                print(f'replay: warning: {recovery.describe()}', file=sys.stderr)
             wall0 = time.perf_counter()
             writer = BagWriter(args.out) if args.out else None
             result = replay(reader, params, writer=writer, with_inputs=args.with_inputs,
@@ -186,6 +198,8 @@ def run(args: argparse.Namespace) -> int:
         info = summary(result, params, str(args.bag), wall_s)
         if cmp_result is not None:
             info['compare'] = cmp_result.as_dict()
+        if recovery is not None:
+            info['recovered'] = recovery.as_dict()
         staged = _stage_outputs(args, info, result, params, temps)
         if writer is not None:
             writer.close()
@@ -201,7 +215,7 @@ def run(args: argparse.Namespace) -> int:
                 os.unlink(name)
             except OSError:
                 pass
-    return _report(info, params, wall_s, cmp_result)
+    return _report(info, params, wall_s, cmp_result, recovery is not None)
 
 
 FAILURES = (
