@@ -37,3 +37,5 @@
     diagnostics_period: 1.0       # [s] /diagnostics period (also sent on every state change)
     # --- lifecycle ------------------------------------------------------------------------
     autostart: true               # configure + activate at start (false: wait in unconfigured)
+    goal_durability: volatile     # goal_pose subscription; transient_local also gets the last
+                                  #   goal of a transient_local (latched) publisher at (re)start

@@ -51,6 +51,9 @@ class Param:
     choices: Tuple[str, ...] = ()
 
 
+GOAL_DURABILITIES = ('volatile', 'transient_local')
+"""Accepted values of guidance_node's ``goal_durability`` (the goal_pose subscription QoS)."""
+
 GUIDANCE_NODE: Tuple[Param, ...] = (
     Param('rate_hz', 10.0, 'fixed guidance rate', 'Hz', (0.1, 100.0), 'session.rate_hz'),
     Param('method', 'geometric', 'guidance method: ' + ', '.join(METHODS), '', None,
@@ -105,6 +108,9 @@ GUIDANCE_NODE: Tuple[Param, ...] = (
           's', (0.1, 60.0)),
     Param('autostart', True, 'configure and activate at start (false: wait in unconfigured for '
           'a lifecycle manager)'),
+    Param('goal_durability', 'volatile', 'QoS durability of the goal_pose subscription: '
+          'volatile, or transient_local to get the last goal of a transient_local publisher '
+          'back after a (re)start (taken at configure)', choices=GOAL_DURABILITIES),
 )
 """Parameters of guidance_node (INTERFACE.md), in declaration and ``--help`` order."""
 
@@ -179,6 +185,13 @@ GUIDANCE_NODE_BY_NAME: Dict[str, Param] = {p.name: p for p in GUIDANCE_NODE}
 
 SETPOINT_PARAMETERS: Tuple[str, ...] = tuple(p.name for p in GUIDANCE_NODE if p.target)
 """guidance_node parameters that shape the setpoints (those ``replay --params`` applies)."""
+
+
+def choice_problems(table: Iterable[Param], values: Mapping[str, Any]) -> List[str]:
+    """Return one text per string parameter of ``table`` whose value is not among its choices."""
+    return [f'{p.name} must be one of {", ".join(p.choices)}, got {values[p.name]!r}'
+            for p in table if p.choices and p.name in values
+            and values[p.name] not in p.choices]
 
 
 def defaults(table: Iterable[Param]) -> Dict[str, Any]:

@@ -2,19 +2,67 @@
 Launch guidance_node with a parameters file, in a namespace, optionally on sim time.
 
 ``autostart:=false`` leaves the managed node unconfigured for a lifecycle manager.
+``respawn:=true`` restarts the node ``respawn_delay`` s after it dies; with
+``goal_durability:=transient_local`` the restarted node gets the last goal back from a
+transient_local (latched) goal publisher (a volatile publisher's goal is not replayed: the
+mission layer must send it again). ``goal_durability`` empty keeps the parameters file's value
+(default volatile).
 
 Usage (full ROS 2 install)::
 
     ros2 launch deepc_avoidance guidance.launch.py namespace:=auv1 use_sim_time:=true \
-        params_file:=/path/to/guidance.yaml
+        params_file:=/path/to/guidance.yaml respawn:=true goal_durability:=transient_local
 """
 
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+
+_BOOLEANS = {'true': True, '1': True, 'yes': True, 'false': False, '0': False, 'no': False}
+_DURABILITIES = ('volatile', 'transient_local')  # = deepc_avoidance.params.GOAL_DURABILITIES
+
+
+def _boolean(name: str, text: str) -> bool:
+    """Return a launch argument's truth value, or refuse it naming the argument."""
+    value = _BOOLEANS.get(text.strip().lower())
+    if value is None:
+        raise ValueError(f'{name} must be true or false, got {text!r}')
+    return value
+
+
+def _node(context, *args, **kwargs):
+    """Build guidance_node from the evaluated arguments."""
+    def arg(name: str) -> str:
+        return LaunchConfiguration(name).perform(context)
+
+    respawn = _boolean('respawn', arg('respawn'))
+    try:
+        delay = float(arg('respawn_delay'))
+    except ValueError:
+        delay = -1.0
+    if not delay >= 0.0:
+        raise ValueError(f'respawn_delay must be a number >= 0, got {arg("respawn_delay")!r}')
+    overrides = {'use_sim_time': _boolean('use_sim_time', arg('use_sim_time')),
+                 'autostart': _boolean('autostart', arg('autostart'))}
+    durability = arg('goal_durability')
+    if durability:
+        if durability not in _DURABILITIES:
+            raise ValueError(f'goal_durability must be one of {", ".join(_DURABILITIES)}, '
+                             f'got {durability!r}')
+        overrides['goal_durability'] = durability
+    return [Node(
+        package='deepc_avoidance',
+        executable='guidance_node',
+        name='guidance_node',
+        namespace=arg('namespace'),
+        parameters=[arg('params_file'), overrides],
+        arguments=['--ros-args', '--log-level', arg('log_level')],
+        output='screen',
+        respawn=respawn,
+        respawn_delay=delay,
+    )]
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -33,18 +81,12 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('autostart', default_value='true',
                               description='configure and activate at start (false: wait in '
                                           'unconfigured for a lifecycle manager)'),
-        Node(
-            package='deepc_avoidance',
-            executable='guidance_node',
-            name='guidance_node',
-            namespace=LaunchConfiguration('namespace'),
-            parameters=[
-                LaunchConfiguration('params_file'),
-                {'use_sim_time': ParameterValue(LaunchConfiguration('use_sim_time'),
-                                                value_type=bool),
-                 'autostart': ParameterValue(LaunchConfiguration('autostart'), value_type=bool)},
-            ],
-            arguments=['--ros-args', '--log-level', LaunchConfiguration('log_level')],
-            output='screen',
-        ),
+        DeclareLaunchArgument('respawn', default_value='false',
+                              description='restart guidance_node if it dies'),
+        DeclareLaunchArgument('respawn_delay', default_value='1.0',
+                              description='wall seconds between a death and the restart'),
+        DeclareLaunchArgument('goal_durability', default_value='',
+                              description='goal_pose subscription: volatile or transient_local '
+                                          '("" = the parameters file\'s, default volatile)'),
+        OpaqueFunction(function=_node),
     ])

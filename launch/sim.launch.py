@@ -19,7 +19,9 @@ Usage::
 ``sonar_obstacles`` node (raw sonar -> ``obstacles``, mount and range from the scenario) and
 makes sim_vehicle publish raw scans on ``sonar/scan`` instead of its obstacle list, so
 guidance_node hears only the tracker. ``respawn:=true`` restarts
-guidance_node (and sonar_obstacles) if it dies.
+guidance_node (and sonar_obstacles) ``respawn_delay`` s after it dies; guidance_node then
+subscribes ``goal_pose`` transient_local (``goal_durability``; sim_vehicle's goal publisher is
+transient_local), so the restarted node gets the goal back at once.
 """
 
 import os
@@ -57,7 +59,7 @@ def _nodes(context, *args, **kwargs):
     """Build the nodes from the evaluated arguments (the scenario sets guidance parameters)."""
     from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-    from deepc_avoidance.params import scenario_values
+    from deepc_avoidance.params import GOAL_DURABILITIES, scenario_values
     from deepc_avoidance.sim.scenario import load_scenario
     from deepc_avoidance.types import METHODS
 
@@ -78,15 +80,25 @@ def _nodes(context, *args, **kwargs):
         raise ValueError(f'real_time_factor must be a number, '
                          f'got {arg("real_time_factor")!r}') from None
     respawn = _truthy(arg('respawn'))
+    try:
+        delay = float(arg('respawn_delay'))
+    except ValueError:
+        delay = -1.0
+    if not delay >= 0.0:
+        raise ValueError(f'respawn_delay must be a number >= 0, got {arg("respawn_delay")!r}')
+    durability = arg('goal_durability') or ('transient_local' if respawn else 'volatile')
+    if durability not in GOAL_DURABILITIES:
+        raise ValueError(f'goal_durability must be one of {", ".join(GOAL_DURABILITIES)}, '
+                         f'got {durability!r}')
 
-    guidance_params = {'use_sim_time': True, 'method': method}
+    guidance_params = {'use_sim_time': True, 'method': method, 'goal_durability': durability}
     guidance_params.update((k, float(v)) for k, v in scenario_values(scenario).items())
     sim_params = {'use_sim_time': True, 'scenario': scenario_file, 'method': method,
                   'real_time_factor': rtf, 'summary': arg('summary')}
     log = ['--ros-args', '--log-level', arg('log_level')]
     guidance = Node(package='deepc_avoidance', executable='guidance_node',
                     name='guidance_node', namespace=namespace, parameters=[guidance_params],
-                    arguments=log, output='screen', respawn=respawn, respawn_delay=2.0)
+                    arguments=log, output='screen', respawn=respawn, respawn_delay=delay)
     if sensor == 'scan':
         sim_params['sensor'] = 'scan'      # sim_vehicle publishes sonar/scan, no obstacle list
     sim = Node(package='deepc_avoidance', executable='sim_vehicle', name='sim_vehicle',
@@ -105,7 +117,7 @@ def _nodes(context, *args, **kwargs):
         actions.append(Node(package='deepc_avoidance', executable='sonar_obstacles',
                             name='sonar_obstacles', namespace=namespace,
                             parameters=[sonar_params], arguments=log,
-                            output='screen', respawn=respawn, respawn_delay=2.0))
+                            output='screen', respawn=respawn, respawn_delay=delay))
     actions.append(RegisterEventHandler(OnProcessExit(target_action=sim, on_exit=[
         LogInfo(msg='sim_vehicle finished: shutting down'),
         EmitEvent(event=Shutdown(reason='sim_vehicle finished'))])))
@@ -131,6 +143,12 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('respawn', default_value='false',
                               description='restart guidance_node (and sonar_obstacles) if it '
                                           'dies'),
+        DeclareLaunchArgument('respawn_delay', default_value='1.0',
+                              description='wall seconds between a death and the restart'),
+        DeclareLaunchArgument('goal_durability', default_value='',
+                              description='goal_pose subscription of guidance_node: volatile '
+                                          'or transient_local ("" = transient_local with '
+                                          'respawn:=true, else volatile)'),
         DeclareLaunchArgument('summary', default_value='',
                               description='summary JSON written by sim_vehicle at the end '
                                           '("" = none)'),

@@ -67,6 +67,8 @@ README_COMMANDS = {
                        'use_sim_time:=false',
     'launch_sim': 'ros2 launch deepc_avoidance sim.launch.py scenario:=single_circle '
                   'namespace:=auv2 real_time_factor:=20.0',
+    'launch_respawn': 'ros2 launch deepc_avoidance sim.launch.py scenario:=single_circle '
+                      'namespace:=auv3 real_time_factor:=5.0 respawn:=true',
 }
 """The ``ros2`` commands of the README, exactly as written there."""
 
@@ -268,6 +270,60 @@ def test_ros2_launch_sim_reaches_the_goal_on_sim_time(tmp_path):
     stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in listener.odom]
     assert stamps and max(stamps) < 300.0                  # simulated time, not wall time
     assert 'sim_vehicle finished: shutting down' in out
+
+
+def _guidance_pids(group: int) -> list:
+    """Return the pids of the guidance_node processes in process group ``group``."""
+    pids = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            if os.getpgid(int(entry.name)) != group:
+                continue
+            cmdline = (entry / 'cmdline').read_bytes().split(b'\0')
+        except (OSError, ProcessLookupError):
+            continue
+        if any(part.endswith(b'/guidance_node') for part in cmdline[:2]):
+            pids.append(int(entry.name))
+    return pids
+
+
+def test_sigkilled_guidance_node_is_respawned_and_steers_to_the_goal(tmp_path):
+    env = env_for(62)
+    summary = tmp_path / 'summary.json'
+    listener = Listener(62, namespace='auv3')
+    proc = start('launch_respawn', env, f'summary:={summary}')
+    stamps = []
+    listener.node.create_subscription(
+        __import__('std_msgs.msg', fromlist=['Float64']).Float64, '/auv3/guidance/turn_rate',
+        lambda m: stamps.append(time.monotonic()), 10)
+    try:
+        assert listener.spin(60.0, until=lambda: len(stamps) >= 50), 'no setpoints'
+        (old,) = _guidance_pids(proc.pid)
+        os.kill(old, signal.SIGKILL)                           # mid-run, no goodbye
+        killed = time.monotonic()
+        restarted = None
+        while time.monotonic() < killed + 20.0 and restarted is None:
+            listener.spin(0.05)
+            if [p for p in _guidance_pids(proc.pid) if p != old]:
+                restarted = time.monotonic()
+        assert restarted is not None, 'guidance_node was not respawned'
+        assert listener.spin(20.0, until=lambda: stamps[-1] > restarted), 'no setpoint after'
+        first_after = min(t for t in stamps if t > restarted)
+        ended = listener.spin(120.0, until=lambda: proc.poll() is not None)
+        code, out = stop(proc)
+    finally:
+        listener.close()
+    assert ended and code == 0, out
+    assert 'process has died' in out, out
+    # setpoints again within a few seconds of the restart (the target is 2 s; a loaded
+    # machine needs seconds to import rclpy and discover)
+    assert first_after - restarted < 6.0, (first_after - restarted)
+    print(f'respawn: restarted {restarted - killed:.2f} s after SIGKILL, first setpoint '
+          f'{first_after - restarted:.2f} s after the restart')
+    row = json.loads(summary.read_text())
+    assert row['reached'] is True and row['collision'] is False, row
 
 
 def test_every_ros2_command_of_the_readme_is_run():

@@ -24,6 +24,7 @@ __all__ = [
     'BagCorruptError', 'BagError', 'BagNotFoundError', 'BagWriteError', 'NoOdometryError',
     'TopicError', 'UnknownMessageTypeError', 'WrongTopicTypeError', 'float64_msg', 'header_msg',
     'jazzy_typestore', 'new_message', 'time_msg', 'twist_stamped_msg', 'vector3_stamped_msg',
-    'BagMessage', 'BagReader', 'stamp_ns', 'Recovery', 'INPUT_ROLES', 'namespace_of', 'OPTIONAL_ROLES',
+    'BagMessage', 'BagReader', 'stamp_ns', 'Recovery',
+    'INPUT_ROLES', 'namespace_of', 'OPTIONAL_ROLES',
     'OUTPUT_ROLES', 'resolve_topics', 'ROLE_SUFFIX_TYPE', 'BagWriter',
 ]

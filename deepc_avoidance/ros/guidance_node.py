@@ -42,13 +42,13 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 from . import messages, node_params
 from .. import diagnostics as D
-from ..params import GUIDANCE_NODE, session_params
+from ..params import choice_problems, GUIDANCE_NODE, session_params
 from ..session import GuidanceSession
 from ..text import one_line
 from ..types import GuidanceParams, METHODS
@@ -60,6 +60,26 @@ NAMES = tuple(p.name for p in PARAMETERS)
 
 ConfigError = node_params.ConfigError
 """A parameter set the node cannot start with (one-line message)."""
+
+
+def goal_qos(durability: str) -> List[QoSProfile]:
+    """
+    Return the QoS of the goal_pose subscriptions: reliable, durability as the parameter says.
+
+    ``volatile``: one volatile subscription (every publisher matches, nothing old is replayed).
+    ``transient_local``: a transient_local subscription, which gets the last goal a
+    transient_local publisher kept from before this node (re)started, and a volatile one
+    beside it, because DDS does not match a transient_local subscription with a volatile
+    publisher at all (a goal from one arrives once per subscription it matches: the same goal
+    twice changes nothing).
+    """
+    reliable = ReliabilityPolicy.RELIABLE
+    profiles = [QoSProfile(depth=10, reliability=reliable, durability=DurabilityPolicy.VOLATILE)]
+    if durability == 'transient_local':
+        profiles.append(QoSProfile(depth=1, reliability=reliable,
+                                   durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    return profiles
+
 
 ZONES_REDRAW_S = 5.0
 """Unchanged zones are redrawn this often, for RViz/Foxglove instances that join late [s]."""
@@ -78,7 +98,7 @@ class GuidanceNode(LifecycleNode):
         values = node_params.declare(self, PARAMETERS, errors=(
             InvalidParameterTypeException, InvalidParameterValueException, ParameterException))
         params = session_params(values)
-        problems = params.problems(METHODS)
+        problems = params.problems(METHODS) + choice_problems(PARAMETERS, values)
         if problems:
             raise ConfigError('invalid parameters: ' + '; '.join(problems))
         self.session: Optional[GuidanceSession] = None
@@ -159,8 +179,9 @@ class GuidanceNode(LifecycleNode):
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         """Build a fresh session and the subscriptions: inputs are taken from now on."""
         try:
-            params = session_params(self._values())
-            problems = params.problems(METHODS)
+            values = self._values()
+            params = session_params(values)
+            problems = params.problems(METHODS) + choice_problems(PARAMETERS, values)
             if problems:
                 return self._failed('configure', 'invalid parameters: ' + '; '.join(problems))
             self.session = GuidanceSession(params, clock=time.perf_counter)
@@ -172,10 +193,8 @@ class GuidanceNode(LifecycleNode):
                                          qos_profile_sensor_data),
                 self.create_subscription(TwistStamped, 'current', self._on_current,
                                          qos_profile_sensor_data),
-                self.create_subscription(PoseStamped, 'goal_pose', self._on_goal,
-                                         QoSProfile(depth=10,
-                                                    reliability=ReliabilityPolicy.RELIABLE)),
-            ]
+            ] + [self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, qos)
+                 for qos in goal_qos(str(values['goal_durability']))]
             self._timer = self.create_timer(1.0 / params.rate_hz, self._on_timer)
         except Exception as exc:  # noqa: B902 - reported as the transition's failure
             self._release()
@@ -254,10 +273,11 @@ class GuidanceNode(LifecycleNode):
     def _on_set_parameters(self, parameters: List[Parameter]) -> SetParametersResult:
         """Refuse a parameter update that breaks a rule (the old values are kept)."""
         try:
-            candidate = session_params(self._values(parameters))
+            values = self._values(parameters)
+            candidate = session_params(values)
         except (TypeError, ValueError) as exc:
             return SetParametersResult(successful=False, reason=_one_line(exc))
-        problems = candidate.problems(METHODS)
+        problems = candidate.problems(METHODS) + choice_problems(PARAMETERS, values)
         if problems:
             return SetParametersResult(successful=False, reason='; '.join(problems))
         return SetParametersResult(successful=True)

@@ -17,8 +17,9 @@ the latest ``guidance/course`` with ``guidance/turn_rate`` as feed-forward, and 
   ``scan`` or ``both``): the beam-casting sonar of ``sim/beams.py`` (noise, dropouts, clutter,
   sector or scanning mode), for ``sonar_obstacles``;
 - ``current`` (geometry_msgs/TwistStamped, ``current_rate_hz``): the true sea current;
-- ``goal_pose`` (geometry_msgs/PoseStamped, reliable; 4 Hz of sim time until setpoints arrive,
-  then every 10 s for late joiners);
+- ``goal_pose`` (geometry_msgs/PoseStamped, reliable, transient_local depth 1: a guidance_node
+  restarted with ``goal_durability`` transient_local gets it at once; 4 Hz of sim time until
+  setpoints arrive, then every 10 s for late joiners);
 - ``sim/truth`` (visualization_msgs/MarkerArray, 1 Hz): the true obstacles (ns ``truth``).
 
 Collisions are detected against the true obstacle shapes (hull = circle of diameter L). The run
@@ -53,7 +54,7 @@ from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import Float64
@@ -128,7 +129,10 @@ class SimVehicleNode(Node):
         self.pub_odom = self.create_publisher(Odometry, 'odom', reliable)
         self.pub_obstacles = self.create_publisher(MarkerArray, 'obstacles', reliable)
         self.pub_current = self.create_publisher(TwistStamped, 'current', reliable)
-        self.pub_goal = self.create_publisher(PoseStamped, 'goal_pose', reliable)
+        # latched: a guidance_node (re)started with goal_durability transient_local gets it
+        self.pub_goal = self.create_publisher(PoseStamped, 'goal_pose', QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.pub_truth = self.create_publisher(MarkerArray, 'sim/truth', reliable)
         self.pub_scan = (self.create_publisher(LaserScan, 'sonar/scan', reliable)
                          if self.scan is not None else None)
