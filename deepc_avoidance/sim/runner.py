@@ -30,6 +30,7 @@ from typing import Any, Dict, List, Mapping, Optional, Tuple
 from deepc_avoidance.adapters import CurrentSample, GoalSample, MarkerUpdate, OdomSample
 from deepc_avoidance.params import scenario_session_params, SessionParams
 from deepc_avoidance.session import GuidanceSession
+from deepc_avoidance.sim.faults import FaultyInputs
 from deepc_avoidance.sim.scan_sensor import ScanSensor
 from deepc_avoidance.sim.scenario import Scenario
 from deepc_avoidance.sim.sonar import SonarDetection
@@ -57,6 +58,7 @@ class RunResult:
     :ivar zones: safety zones of the last guidance tick (for plots).
     :ivar detections: number of sonar detections delivered to the guidance.
     :ivar trapped_t_s: times of the guidance ticks that reported the vehicle trapped [s].
+    :ivar fault_counts: what the scenario's ``faults`` did (``sim/faults.py``; empty: none).
     """
 
     scenario: Scenario
@@ -79,6 +81,7 @@ class RunResult:
     zones: Tuple[Any, ...] = ()
     detections: int = 0
     trapped_t_s: List[float] = field(default_factory=list)
+    fault_counts: Dict[str, int] = field(default_factory=dict)
 
 
 def guidance_params(scenario: Scenario, method: str,
@@ -141,8 +144,10 @@ class _OfflineLoop:
 
     def __init__(self, sim: SimStepper, session: GuidanceSession, result: RunResult, *,
                  rate_hz: float, ground_truth: bool, sonar_frame: str,
-                 scan: Optional[ScanSensor] = None) -> None:
+                 scan: Optional[ScanSensor] = None,
+                 faults: Optional[FaultyInputs] = None) -> None:
         self.sim = sim
+        self.faults = faults    # None: inputs reach the session as measured
         self.session = session
         self.result = result
         self.ground_truth = ground_truth
@@ -158,7 +163,11 @@ class _OfflineLoop:
         """Send odometry, the current when due and the obstacles (sonar or ground truth)."""
         st = self.sim.vehicle.state
         session = self.session
-        session.push_odom(OdomSample(t, st.x_m, st.y_m, st.yaw_rad, st.vx_mps, st.vy_mps), t)
+        odom = OdomSample(t, st.x_m, st.y_m, st.yaw_rad, st.vx_mps, st.vy_mps)
+        if self.faults is None:
+            session.push_odom(odom, t)
+        else:
+            self.faults.odom.send(t, odom)
         if t >= self.next_current - 1e-9:
             cx, cy = self.sim.current()
             session.push_current(CurrentSample(t, cx, cy), t)
@@ -174,7 +183,7 @@ class _OfflineLoop:
             dets = self.sim.ping(self.sonar_frame)
             self.result.detections += sum(d.action == 'add' and d.stamp_s == t for d in dets)
             if dets:
-                session.push_markers([detection_to_update(d) for d in dets], t)
+                self.push_sonar([detection_to_update(d) for d in dets], t)
 
     def sense_scan(self, t: float, st: Any) -> None:
         """Raw scans through the ``sonar_obstacles`` core (``--sensor scan``)."""
@@ -183,7 +192,14 @@ class _OfflineLoop:
             updates = self.scan.ping(t, self.sim.world.obstacle_specs_at)
             self.result.detections += sum(u.action == 'add' for u in updates)
             if updates:
-                self.session.push_markers(updates, t)
+                self.push_sonar(updates, t)
+
+    def push_sonar(self, updates: List[MarkerUpdate], t: float) -> None:
+        """Send one sonar obstacle list (through the faulty link when there is one)."""
+        if self.faults is None:
+            self.session.push_markers(updates, t)
+        else:
+            self.faults.sonar.send(t, updates)
 
     def tick(self, t: float) -> None:
         """Tick the session once (timed) and hold the setpoints it gives."""
@@ -217,6 +233,8 @@ class _OfflineLoop:
                 break
             tick_due = t >= self.next_tick - 1e-9
             self.sense(t, tick_due)
+            if self.faults is not None:
+                self.faults.deliver(t)
             if tick_due:
                 self.tick(t)
             sim.advance(self.course, self.turn_rate_ff)
@@ -263,8 +281,12 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
     gx, gy = scenario.goal
     session.push_goal(GoalSample(0.0, gx, gy), 0.0)
     scan = ScanSensor(scenario.sonar, seed=seed) if sensor == 'scan' else None
+    faults = (FaultyInputs(scenario.faults, seed, session.push_odom, session.push_markers)
+              if scenario.faults.active else None)
     _OfflineLoop(sim, session, result, rate_hz=rate_hz, ground_truth=ground_truth,
-                 sonar_frame=sonar_frame, scan=scan).run()
+                 sonar_frame=sonar_frame, scan=scan, faults=faults).run()
+    if faults is not None:
+        result.fault_counts = dict(faults.counts())
     result.reached = sim.reached
     result.time_to_goal_s = sim.time_to_goal_s
     result.zones = session.zones

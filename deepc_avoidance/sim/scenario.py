@@ -56,6 +56,12 @@ angles in radians unless the key says ``_deg``. Keys and defaults::
     expect:                    optional, what a correct guidance achieves (tests, benchmark)
       reached: bool            default true
       collision: bool          default false
+    faults:                    optional (an addition to the contract's format; sim/faults.py):
+      seed: int                default 0, added to the run's seed
+      odom:, sonar:            {drop, delay, jitter, duplicate, reorder}: loss probability
+                               [0, 1), delay and uniform jitter [s], duplicate and reorder
+                               probabilities [0, 1] of each link
+      sonar_outages:           [{start, duration}]: no sonar message in that window [s]
 
 Unknown keys and bad values raise :class:`ScenarioError` naming the key (``vehicle.yaw``,
 ``obstacles[2].radius``, ...).
@@ -68,6 +74,7 @@ import math
 import os
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
+from deepc_avoidance.sim.faults import FaultSpec, parse_faults
 from deepc_avoidance.types import Obstacle
 import yaml
 
@@ -201,6 +208,7 @@ class Scenario:
     description: str = ''
     expect: Expectation = field(default_factory=Expectation)
     path: Optional[str] = None
+    faults: FaultSpec = field(default_factory=FaultSpec)
 
     def obstacles_at(self, t_s: float = 0.0) -> List[Obstacle]:
         """All true obstacles at time t_s as ``Obstacle`` values (key = str(id))."""
@@ -382,7 +390,7 @@ def _expect(raw: Any) -> Expectation:
 
 
 _TOP_KEYS = ('name', 'description', 'vehicle', 'goal', 'goal_tolerance', 'current',
-             'obstacles', 'sonar', 'max_time', 'expect')
+             'obstacles', 'sonar', 'max_time', 'expect', 'faults')
 
 
 def parse_scenario(raw: Any, *, default_name: str = 'scenario',
@@ -426,6 +434,10 @@ def parse_scenario(raw: Any, *, default_name: str = 'scenario',
             raise ScenarioError(f'obstacles[{i}].id {o.obstacle_id} duplicates '
                                 f'obstacles[{seen[o.obstacle_id]}].id')
         seen[o.obstacle_id] = i
+    try:
+        faults = parse_faults(raw['faults']) if raw.get('faults') is not None else FaultSpec()
+    except ValueError as err:
+        raise ScenarioError(str(err)) from None
     return Scenario(
         name=name.strip(),
         vehicle=_vehicle(raw['vehicle']),
@@ -439,6 +451,7 @@ def parse_scenario(raw: Any, *, default_name: str = 'scenario',
         description=description,
         expect=_expect(raw.get('expect')),
         path=path,
+        faults=faults,
     )
 
 
