@@ -1,4 +1,4 @@
-"""Faults on the inputs (sim/faults.py): the links, the scenario key, the closed loop under them."""
+"""Faults on the inputs (sim/faults.py): the links, the scenario key, the loop under them."""
 
 import dataclasses
 import os

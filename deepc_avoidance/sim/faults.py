@@ -90,8 +90,8 @@ def _number(raw: Mapping[str, Any], key: str, where: str, high: float = math.inf
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f'{where}.{key} must be a number, got {value!r}')
     value = float(value)
-    if not (math.isfinite(value) and value >= 0.0 and (value < high if below else
-                                                        value <= high)):
+    within = value < high if below else value <= high
+    if not (math.isfinite(value) and value >= 0.0 and within):
         limit = f'below {high:g}' if below else (f'at most {high:g}' if math.isfinite(high)
                                                  else 'finite')
         raise ValueError(f'{where}.{key} must be >= 0 and {limit}, got {raw[key]!r}')
