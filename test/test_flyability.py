@@ -3,6 +3,7 @@
 import math
 import os
 
+from deepc_avoidance.evaluation.tasks import with_turn_rate
 from deepc_avoidance.geometry.zones import flyable_radius_m
 from deepc_avoidance.guidance import Guidance
 from deepc_avoidance.sim.metrics import flyability
@@ -60,8 +61,8 @@ def test_the_drift_rate_bound_is_the_worst_case_over_directions():
 
 
 def test_cross_current_rock_and_ellipse_stay_within_the_design_rate():
-    s = load_scenario(os.path.join(SCENARIOS, 'cross_current_rock_ellipse.yaml'))
-    assert s.vehicle.max_turn_rate == 0.5                 # saturation hides nothing
+    s = with_turn_rate(load_scenario(os.path.join(SCENARIOS, 'cross_current_rock_ellipse.yaml')),
+                       0.5)                               # saturation hides nothing
     result = run_offline(s, 'geometric')
     row = result.row
     assert row['reached'] and not row['collision']

@@ -16,4 +16,4 @@ obstacles:
 - {id: 7, x: -215.248, y: 22.448, radius: 11.976}
 - {id: 8, x: -194.053, y: 6.904, radius: 11.976}
 sonar: {range: 70.548, fov_deg: 120.0, rate_hz: 2.0}
-max_time: 1130.0
+max_time: 900.0

@@ -17,5 +17,5 @@ obstacles:
 - {id: 8, x: -203.608, y: -100.306, radius: 7.53}
 - {id: 9, x: -190.596, y: -108.309, radius: 7.53}
 sonar: {range: 70.736, fov_deg: 120.0, rate_hz: 2.0}
-max_time: 1180.0
+max_time: 900.0
 current: {vx: -0.19, vy: 0.006}
