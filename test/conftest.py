@@ -12,9 +12,24 @@ are its unittest classes). Without launch_testing installed nothing is collected
 and it is reported as skipped by ``test_launch_testing_tools.py``.
 """
 
+import os
 from pathlib import Path
 
+from hypothesis import settings
 import pytest
+
+# The one hypothesis profile of the suite: reproducible examples (derandomize), no deadline
+# (a loaded 2-core machine makes example timings meaningless); 60 examples unless a test says
+# otherwise with @settings. (test_geometry.py and test_guidance.py registered 'ci' with 150 and
+# 60: the one imported last won, so 60 is what the suite ran.)
+settings.register_profile('ci', derandomize=True, max_examples=60, deadline=None)
+settings.load_profile('ci')
+
+# DDS tests talk only on this machine: every rclpy context of the test process and every node
+# process started from it (they inherit the environment) discovers on localhost only. Each
+# test file claims its own domains (dds_domain.claim_domain); a test that forgets to still does
+# not leave the machine.
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
 
 def _has_launch_testing() -> bool:

@@ -1,13 +1,16 @@
 """
 Closed loop over DDS: guidance_node and sim_vehicle as two processes (closed_loop command).
 
-Each run gets its own ROS_DOMAIN_ID (30-49) and localhost-only discovery, runs at a high
-real-time factor and must reach the goal without collision, with every published turn-rate
-setpoint within the vehicle's limit; the recorded bag must be readable by rosbags and mcap.
+Each run gets its own ROS_DOMAIN_ID (dds_domain.claim_domain) and localhost-only discovery,
+runs at a high real-time factor and must reach the goal without collision. The library runs
+fly a vehicle (and guidance saturation) of 0.5 rad/s, so the check that every published
+turn-rate setpoint stays within the design rate 0.1 rad/s tests the guidance, not its clamp;
+the recorded bag must be readable by rosbags and mcap.
 """
 
 import json
 import os
+import signal
 import subprocess
 import sys
 
@@ -15,12 +18,17 @@ import pytest
 
 pytest.importorskip('rclpy')
 
-from deepc_avoidance.sim.scenario import load_scenario  # noqa: E402, I100
+from dds_domain import claim_domain, release_domain  # noqa: E402, I100
+from deepc_avoidance.cli.closed_loop import DEFAULT_RTF  # noqa: E402, I100
+from deepc_avoidance.ros.supervisor import worst_case_wall_s  # noqa: E402
+from deepc_avoidance.sim.scenario import load_scenario  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 SCENARIOS = os.path.join(ROOT, 'config', 'scenarios')
 RTF = 40.0
+SATURATION_RADPS = 0.5      # vehicle and guidance limit of the library runs [rad/s]
+DESIGN_RATE_RADPS = 0.1     # design_turn_rate of geometric (config/guidance.yaml) [rad/s]
 
 
 def _env(domain_id):
@@ -31,10 +39,48 @@ def _env(domain_id):
     return env
 
 
-def _closed_loop(args, domain_id, timeout_s=120.0):
-    return subprocess.run([sys.executable, '-m', 'deepc_avoidance.cli.closed_loop'] + args,
-                          cwd=ROOT, env=_env(domain_id), capture_output=True, text=True,
-                          timeout=timeout_s)
+def _closed_loop(args, timeout_s=None):
+    """
+    Run closed_loop in its own process group; kill the whole group if it overruns.
+
+    The default timeout is closed_loop's own worst case for the scenario of ``--scenario``
+    and the ``--real-time-factor`` given (start-up wait, run timeout, stops) plus 60 s for
+    Python start-up and the pictures: closed_loop gives up first, with its own error line.
+    """
+    if timeout_s is None:
+        scenario = load_scenario(args[args.index('--scenario') + 1])
+        rtf = (float(args[args.index('--real-time-factor') + 1])
+               if '--real-time-factor' in args else DEFAULT_RTF)
+        timeout_s = worst_case_wall_s(scenario.max_time, rtf) + 60.0
+    domain_id = claim_domain()
+    try:
+        return _run_group(args, domain_id, timeout_s)
+    finally:
+        release_domain(domain_id)
+
+
+def _run_group(args, domain_id, timeout_s):
+    proc = subprocess.Popen([sys.executable, '-m', 'deepc_avoidance.cli.closed_loop'] + args,
+                            cwd=ROOT, env=_env(domain_id), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        # closed_loop, guidance_node, sim_vehicle (and sonar_obstacles) share the group
+        for sig, wait_s in ((signal.SIGINT, 10.0), (signal.SIGKILL, 10.0)):
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                proc.wait(timeout=wait_s)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+        out, err = proc.communicate()
+        pytest.fail(f'closed_loop still running after {timeout_s:.0f} s (process group '
+                    f'killed): {(out + err)[-2000:]}')
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
 def _bag_turn_rates(bag):
@@ -104,16 +150,20 @@ def _mcap_count(bag):
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize('name, domain_id', [
-    ('single_circle', 41), ('crossing_mover', 42), ('two_overlapping', 43),
-    ('strong_cross_current', 44)])
-def test_closed_loop_over_dds_reaches_goal_without_collision(tmp_path, name, domain_id):
-    scenario = load_scenario(os.path.join(SCENARIOS, name + '.yaml'))
+@pytest.mark.parametrize('name', [
+    'single_circle', 'crossing_mover', 'two_overlapping', 'strong_cross_current'])
+def test_closed_loop_over_dds_reaches_goal_without_collision(tmp_path, name):
+    import yaml
+    raw = yaml.safe_load(open(os.path.join(SCENARIOS, name + '.yaml')))
+    raw['vehicle']['max_turn_rate'] = SATURATION_RADPS
+    path = tmp_path / (name + '.yaml')
+    path.write_text(yaml.safe_dump(raw))
+    scenario = load_scenario(str(path))
     bag = tmp_path / 'bag'
     summary = tmp_path / 'summary.json'
-    proc = _closed_loop(['--scenario', os.path.join(SCENARIOS, name + '.yaml'),
+    proc = _closed_loop(['--scenario', str(path),
                          '--record', str(bag), '--summary', str(summary),
-                         '--real-time-factor', str(RTF)], domain_id)
+                         '--real-time-factor', str(RTF)])
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert name in proc.stdout and 'reached=True' in proc.stdout
     row = json.loads(summary.read_text())
@@ -125,12 +175,13 @@ def test_closed_loop_over_dds_reaches_goal_without_collision(tmp_path, name, dom
     assert row['reached'] and not row['collision']
     assert row['min_clearance'] > scenario.vehicle.length / 2.0
     assert row['time_to_goal'] <= scenario.max_time
-    limit = scenario.vehicle.max_turn_rate
-    assert 0.0 <= row['max_abs_turn_rate'] <= limit + 1e-12
-    # the bag: every contract topic, every published turn rate within the limit
+    # geometric is flyable by construction outside the zones (zones shaped for the design
+    # rate v / rho_min = 0.1 rad/s): saturation at 0.5 rad/s would let anything up to 0.5 by
+    assert 0.0 <= row['max_abs_turn_rate'] <= DESIGN_RATE_RADPS + 1e-9, row
+    # the bag: every contract topic, every published turn rate within the design rate
     rates, topics = _bag_turn_rates(str(bag))
     assert len(rates) > 50
-    assert max(abs(r) for r in rates) <= limit + 1e-12
+    assert max(abs(r) for r in rates) <= DESIGN_RATE_RADPS + 1e-9
     assert {'/odom', '/obstacles', '/current', '/goal_pose', '/clock', '/sim/truth',
             '/guidance/course', '/guidance/turn_rate', '/guidance/gradient',
             '/guidance/cmd_vel', '/diagnostics'} <= topics
@@ -144,19 +195,59 @@ def test_closed_loop_over_dds_reaches_goal_without_collision(tmp_path, name, dom
 
 @pytest.mark.integration
 def test_closed_loop_argument_errors_are_one_line(tmp_path):
-    proc = _closed_loop(['--scenario', str(tmp_path / 'missing.yaml')], 45, timeout_s=30.0)
+    proc = _closed_loop(['--scenario', str(tmp_path / 'missing.yaml')], timeout_s=30.0)
     assert proc.returncode == 2
     assert proc.stderr.strip().count('\n') == 0 and 'missing.yaml' in proc.stderr
     existing = tmp_path / 'bag'
     existing.mkdir()
     proc = _closed_loop(['--scenario', os.path.join(SCENARIOS, 'single_circle.yaml'),
-                         '--record', str(existing)], 45, timeout_s=30.0)
+                         '--record', str(existing)], timeout_s=30.0)
     assert proc.returncode == 2 and 'exists' in proc.stderr
     proc = _closed_loop(['--scenario', os.path.join(SCENARIOS, 'single_circle.yaml'),
-                         '--real-time-factor', 'fast'], 45, timeout_s=30.0)
+                         '--real-time-factor', 'fast'], timeout_s=30.0)
     assert proc.returncode == 2 and 'real-time-factor' in proc.stderr
-    proc = _closed_loop(['--help'], 45, timeout_s=30.0)
+    proc = _closed_loop(['--help'], timeout_s=30.0)
     assert proc.returncode == 0 and '--scenario' in proc.stdout
+
+
+def _short_course(tmp_path, max_time_s):
+    """Write a rock-free course 60 m long (30 s at 2 m/s) with the given max_time."""
+    import yaml
+    raw = {'name': 'short_course', 'vehicle': {'x': 0.0, 'y': 0.0, 'yaw': 0.0},
+           'goal': {'x': 60.0, 'y': 0.0}, 'max_time': max_time_s}
+    path = tmp_path / 'short_course.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    return str(path)
+
+
+@pytest.mark.integration
+def test_closed_loop_exit_3_when_the_run_misses_the_scenario_expect(tmp_path):
+    # 60 m at 2 m/s minus the 5 m goal tolerance takes 27.5 s: in 10 s the goal is not reached
+    summary = tmp_path / 'summary.json'
+    proc = _closed_loop(['--scenario', _short_course(tmp_path, 10.0), '--summary',
+                         str(summary), '--real-time-factor', '10'])
+    assert proc.returncode == 3, proc.stdout + proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith('closed_loop:')]
+    assert lines == ['closed_loop: short_course: goal not reached within 10 s'], proc.stderr
+    row = json.loads(summary.read_text())             # a completed run: the summary is written
+    assert row['reached'] is False and row['collision'] is False
+
+
+@pytest.mark.integration
+def test_closed_loop_exit_1_when_an_output_cannot_be_written_and_nothing_is_left(tmp_path):
+    blocker = tmp_path / 'not_a_dir'
+    blocker.write_text('a file where the directory of the summary should be\n')
+    bag = tmp_path / 'bag'
+    proc = _closed_loop(['--scenario', _short_course(tmp_path, 40.0), '--record', str(bag),
+                         '--summary', str(blocker / 'summary.json'),
+                         '--real-time-factor', '10'])
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert lines[-1].startswith('closed_loop: cannot write output'), proc.stderr
+    # The bag was closed complete before the summary failed: kept, readable; no picture.
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['bag', 'not_a_dir',
+                                                          'short_course.yaml']
+    assert _mcap_count(str(bag)) > 10
 
 
 @pytest.mark.integration
@@ -164,7 +255,8 @@ def test_sim_vehicle_refuses_a_bad_scenario_with_one_line(tmp_path):
     bad = tmp_path / 'bad.yaml'
     bad.write_text('vehicle: {x: 0.0, speed: 2.0}\ngoal: {x: 1.0, y: 0.0}\n')
     proc = subprocess.run([sys.executable, '-m', 'deepc_avoidance.ros.sim_vehicle_node',
-                           '--ros-args', '-p', f'scenario:={bad}'], cwd=ROOT, env=_env(46),
+                           '--ros-args', '-p', f'scenario:={bad}'], cwd=ROOT,
+                          env=_env(claim_domain()),
                           capture_output=True, text=True, timeout=30.0)
     assert proc.returncode == 2
     assert 'vehicle.speed' in proc.stderr
@@ -183,8 +275,8 @@ def _with_list_style(tmp_path, name, vy_mps, list_style):
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize('vy_mps, domain_id', [(1.0, 47), (1.2, 48)])
-def test_deleteall_publisher_flies_like_an_add_only_one_over_dds(tmp_path, vy_mps, domain_id):
+@pytest.mark.parametrize('vy_mps', [1.0, 1.2])
+def test_deleteall_publisher_flies_like_an_add_only_one_over_dds(tmp_path, vy_mps):
     """Issue 15: DELETEALL + complete list must not turn movers into static rocks."""
     rows = {}
     for style in ('add', 'deleteall'):
@@ -194,7 +286,7 @@ def test_deleteall_publisher_flies_like_an_add_only_one_over_dds(tmp_path, vy_mp
         # clearance of one run by up to 0.7 m at 40x and 0.4 m at 20x (measured at load 5),
         # 0.02 m at 10x (offline, identical detections: 0.000 m)
         proc = _closed_loop(['--scenario', scenario, '--summary', str(summary),
-                             '--real-time-factor', str(RTF / 4.0)], domain_id)
+                             '--real-time-factor', str(RTF / 4.0)])
         assert proc.returncode == 0, proc.stdout + proc.stderr
         rows[style] = json.loads(summary.read_text())
     for row in rows.values():
@@ -213,7 +305,7 @@ def test_closed_loop_with_raw_scans_runs_three_processes_and_reaches_the_goal(tm
     summary = tmp_path / 'summary.json'
     bag = tmp_path / 'bag'
     proc = _closed_loop(['--scenario', path, '--sensor', 'scan', '--summary', str(summary),
-                         '--record', str(bag), '--real-time-factor', '20'], 49)
+                         '--record', str(bag), '--real-time-factor', '20'])
     assert proc.returncode == 0, proc.stdout + proc.stderr
     row = json.loads(summary.read_text())
     assert row['reached'] and not row['collision'], row

@@ -11,8 +11,6 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
-settings.register_profile('ci', derandomize=True, max_examples=150, deadline=None)
-settings.load_profile('ci')
 
 finite = st.floats(-500.0, 500.0, allow_nan=False)
 positive = st.floats(0.5, 80.0, allow_nan=False)

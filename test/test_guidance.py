@@ -12,8 +12,6 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
-settings.register_profile('ci', derandomize=True, max_examples=60, deadline=None)
-settings.load_profile('ci')
 
 GOAL = (300.0, 0.0)
 

@@ -10,7 +10,6 @@ Where the printed equation is wrong or ambiguous the docstring says so and what 
 
 from __future__ import annotations
 
-from typing import Tuple
 
 import numpy as np
 
@@ -152,21 +151,6 @@ def resulting_speed(v_obst: np.ndarray, v_current: np.ndarray) -> np.ndarray:
 def relative_speed(v_res: np.ndarray, v_cruise: float) -> np.ndarray:
     """Eq. (8): v_rel = |v_res| / v_cruise."""
     return np.linalg.norm(v_res, axis=-1) / v_cruise
-
-
-def stretched_axes(radius: float, v_rel: float, v_res: np.ndarray) -> Tuple[float, float, float]:
-    """Eq. (7): a = R (1 + v_rel), b = R sqrt(1 + v_rel), theta = atan2(v_res_y, v_res_x).
-
-    The printed tan^-1(v_y / v_x) loses the quadrant; atan2 keeps it.
-    """
-    theta = float(np.arctan2(v_res[1], v_res[0]))
-    return radius * (1.0 + v_rel), radius * np.sqrt(1.0 + v_rel), theta
-
-
-def stretched_centre(x_obst: np.ndarray, radius: float, v_rel: float,
-                     theta: float) -> np.ndarray:
-    """Eq. (9): x_obst_vel = x_obst + R v_rel [cos theta, sin theta]."""
-    return np.asarray(x_obst, float) + radius * v_rel * np.array([np.cos(theta), np.sin(theta)])
 
 
 # --- §2.4 elliptic zones through the unit circle -------------------------------------------

@@ -33,6 +33,22 @@ GUIDANCE_START_TIMEOUT_S = 60.0
 """Wall time the guidance_node process may take to come up [s]."""
 
 
+def run_timeout_s(max_time_s: float, real_time_factor: float) -> float:
+    """Return the wall time [s] the simulated run may take once started (then: timeout)."""
+    return 120.0 + 3.0 * max_time_s / real_time_factor
+
+
+def worst_case_wall_s(max_time_s: float, real_time_factor: float) -> float:
+    """Return the longest closed_loop waits before giving up on its own [s].
+
+    The guidance start-up wait, the run's timeout, the last 0.5 s of messages and the stop of
+    up to three processes (SIGINT, then SIGKILL, 5 s each wait): a supervisor of closed_loop
+    (a test) must wait longer than this, or it cuts off closed_loop's own error line.
+    """
+    return (GUIDANCE_START_TIMEOUT_S + run_timeout_s(max_time_s, real_time_factor) + 0.5 +
+            3 * 2 * 5.0)
+
+
 class ClosedLoopError(Exception):
     """The closed loop failed (one-line message)."""
 
@@ -209,7 +225,7 @@ class Run:
     def supervise(self, recorder: Any) -> None:
         """Start the simulator once the recorder hears the guidance; wait for the end."""
         sim = self.sim
-        timeout_s = 120.0 + 3.0 * self.scenario.max_time / self.args.real_time_factor
+        timeout_s = run_timeout_s(self.scenario.max_time, self.args.real_time_factor)
         progress = _Progress(self.scenario)
         try:
             # the recorder must hear the guidance from its first setpoint: the simulator

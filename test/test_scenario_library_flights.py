@@ -1,0 +1,63 @@
+"""
+Every library scenario flown offline by every method, judged by the benchmark's own verdict.
+
+Each (scenario, method) pair goes through ``evaluation.tasks.run_task`` (the benchmark's run:
+``sim.runner.run_offline``, the scenario's own sensor, seed 0) and its row is judged by
+``evaluation.verdict.expectation_problems`` against the scenario's ``expect``. A pair that does
+not meet its ``expect`` today is listed in ``KNOWN_MISSES`` with the reason: it is a strict
+xfail, so it is reported, not loosened, and the day it is fixed the test says so (XPASS fails).
+About 55 s of one core for the whole library and all four methods (measured on the 2-core
+machine: geometric and geometric_2005 about 15 s each, dipole and apf about 12 s each).
+"""
+
+import glob
+import os
+
+from deepc_avoidance.evaluation.tasks import run_task, Task
+from deepc_avoidance.evaluation.verdict import expectation_problems
+from deepc_avoidance.sim.scenario import load_scenario
+from deepc_avoidance.types import BENCHMARK_METHODS
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+FILES = sorted(glob.glob(os.path.join(HERE, '..', 'config', 'scenarios', '*.yaml')))
+
+PERCEPTION_DEFECT = ('finding: the raw-scan perception gives the long walls spurious speeds, '
+                     'the group is not taken as static and the vehicle leaves through a corner '
+                     'seam (KNOWN DEFECT in the scenario description)')
+DIPOLE_BASELINE = 'finding: the dipole baseline (paper §2.1) collides here'
+KNOWN_MISSES = {
+    ('scan_trap_u140', 'geometric'): PERCEPTION_DEFECT,
+    ('scan_trap_u140', 'geometric_2005'): PERCEPTION_DEFECT,
+    ('scan_trap_u140', 'dipole'): PERCEPTION_DEFECT,
+    ('symmetric_axis', 'dipole'): DIPOLE_BASELINE + ' (the symmetric case: on the axis)',
+    ('trap_late', 'dipole'): DIPOLE_BASELINE + ' (a dead end seen late)',
+}
+
+
+def _cases():
+    for path in FILES:
+        name = os.path.splitext(os.path.basename(path))[0]
+        for method in BENCHMARK_METHODS:
+            marks = []
+            if (name, method) in KNOWN_MISSES:
+                marks.append(pytest.mark.xfail(strict=True, reason=KNOWN_MISSES[(name, method)]))
+            yield pytest.param(path, method, id=f'{name}-{method}', marks=marks)
+
+
+def test_the_library_is_flown_whole():
+    names = {os.path.splitext(os.path.basename(p))[0] for p in FILES}
+    assert len(FILES) >= 13
+    assert {n for n, _ in KNOWN_MISSES} <= names
+
+
+@pytest.mark.parametrize('path, method', list(_cases()))
+def test_scenario_meets_its_expect(path, method):
+    scenario = load_scenario(path)
+    _, row, _ = run_task(Task(0, scenario, method))
+    assert row['steps'] > 0 and not str(row['failure'] or '').startswith('error'), row['failure']
+    assert expectation_problems(row, scenario) == [], row['failure']
+    assert row['as_expected'] is True
+    assert row['goal_required'] == scenario.expect.reached
+    if scenario.expect.reached:
+        assert row['time_to_goal'] is not None and row['time_to_goal'] <= scenario.max_time
