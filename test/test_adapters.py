@@ -3,8 +3,9 @@
 import math
 
 from deepc_avoidance.adapters import (current_from_msg, goal_from_msg, marker_update_from_msg,
-                                      marker_updates_from_msg, MAX_SIZE_M, odom_from_msg,
-                                      Rejected, yaw_from_quaternion)
+                                      marker_updates_from_msg, MAX_COORDINATE_M, MAX_SIZE_M,
+                                      MAX_SPEED_MPS, odom_from_msg, Rejected,
+                                      yaw_from_quaternion)
 from hypothesis import given, settings, strategies as st
 import pytest
 from ros_helpers import current_msg, goal_msg, marker, marker_array, odom_msg, to_rosbags
@@ -167,10 +168,13 @@ def test_current_and_goal_frames():
 
 
 _any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
+# Half ordinary values, so that the accepted branch is exercised as much as the rejected one.
+_mixed_float = st.one_of(st.floats(-1e3, 1e3), _any_float)
 
 
 @settings(max_examples=150, deadline=None, derandomize=True)
-@given(_any_float, _any_float, _any_float, _any_float, _any_float, _any_float, _any_float)
+@given(_mixed_float, _mixed_float, _mixed_float, _mixed_float, _mixed_float, _mixed_float,
+       _mixed_float)
 def test_odom_conversion_is_finite_or_rejected(x, y, qz, qw, u, v, z):
     msg = odom_msg(1.0)
     msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
@@ -181,14 +185,26 @@ def test_odom_conversion_is_finite_or_rejected(x, y, qz, qw, u, v, z):
         sample = odom_from_msg(msg)
     except Rejected as exc:
         assert exc.reason in ('nan', 'bad_quaternion', 'absurd_position', 'absurd_speed')
+        # ... and only with a reason: a good message is never rejected
+        finite = all(math.isfinite(f) for f in (x, y, qz, qw, u, v))
+        justified = {
+            'nan': not finite,
+            'bad_quaternion': finite and math.hypot(qz, qw) <= 1e-6,
+            'absurd_position': finite and max(abs(x), abs(y)) > MAX_COORDINATE_M,
+            'absurd_speed': finite and math.hypot(u, v) > MAX_SPEED_MPS,
+        }
+        assert justified[exc.reason], (exc.reason, x, y, qz, qw, u, v)
         return
     values = (sample.x_m, sample.y_m, sample.yaw_rad, sample.vx_mps, sample.vy_mps)
     assert all(math.isfinite(value) for value in values)
     assert -math.pi < sample.yaw_rad <= math.pi
+    # accepted: the values are the message's (yaw of the normalised z-w quaternion)
+    assert (sample.x_m, sample.y_m) == (x, y)
+    assert math.cos(sample.yaw_rad - 2.0 * math.atan2(qz, qw)) == pytest.approx(1.0)
 
 
 @settings(max_examples=150, deadline=None, derandomize=True)
-@given(_any_float, _any_float, _any_float, _any_float, _any_float)
+@given(_mixed_float, _mixed_float, _mixed_float, _mixed_float, _mixed_float)
 def test_marker_conversion_is_finite_or_rejected(x, y, sx, sy, qz):
     m = marker(1.0)
     m.pose.position.x, m.pose.position.y = x, y
@@ -196,6 +212,10 @@ def test_marker_conversion_is_finite_or_rejected(x, y, sx, sy, qz):
     m.pose.orientation.z = qz
     updates, reasons = marker_updates_from_msg(marker_array(m))
     assert len(updates) + len(reasons) == 1
+    finite = all(math.isfinite(f) for f in (x, y, sx, sy, qz))
+    if finite and max(abs(x), abs(y)) < MAX_COORDINATE_M and 0.0 < min(sx, sy) and \
+            max(sx, sy) <= MAX_SIZE_M:
+        assert updates, reasons            # a good marker is never rejected
     for u in updates:
         assert all(math.isfinite(value) for value in (u.x_m, u.y_m, u.yaw_rad, u.a_m, u.b_m))
         assert 0.0 < u.a_m <= MAX_SIZE_M / 2 and 0.0 < u.b_m <= MAX_SIZE_M / 2

@@ -107,20 +107,30 @@ def test_truncated_and_garbage_sqlite3_are_corrupt(tmp_path):
         read_all(tmp_path / 'bag')
 
 
-def test_overwritten_chunk_never_passes_silently(tmp_path):
-    """A bag whose data is damaged in the middle either fails or yields the same messages."""
+@pytest.mark.parametrize('where', ['chunk', 'index'])
+def test_overwritten_bytes_are_detected_in_the_data_and_harmless_elsewhere(tmp_path, where):
+    """64 bytes of 0xff inside the message chunk: a corrupt-bag error; after it: same data."""
+    from mcap.reader import make_reader
     write_mcap_dir(tmp_path / 'bag', input_records(n_odom=200))
     _, reference = read_all(tmp_path / 'bag')
+    assert len(reference) > 200
     (mcap,) = list((tmp_path / 'bag').glob('*.mcap'))
+    with open(mcap, 'rb') as f:
+        (chunk,) = make_reader(f).get_summary().chunk_indexes
     data = bytearray(mcap.read_bytes())
-    middle = len(data) // 2
-    data[middle:middle + 64] = b'\xff' * 64
+    if where == 'chunk':                 # the compressed, CRC'd records of every message
+        at = chunk.chunk_start_offset + chunk.chunk_length // 2
+    else:                                # the message indexes and summary after the chunk
+        at = chunk.chunk_start_offset + chunk.chunk_length + 64
+    data[at:at + 64] = b'\xff' * 64
     mcap.write_bytes(bytes(data))
-    with pytest.raises(B.BagCorruptError):
-        topics, messages = read_all(tmp_path / 'bag')
-        # Garbage that still decodes must at least be noticed as different data.
-        assert [(m.topic, m.data) for m in messages] == [(m.topic, m.data) for m in reference]
-        raise B.BagCorruptError('identical')  # pragma: no cover - cannot hide damage
+    if where == 'chunk':
+        with pytest.raises(B.BagCorruptError):
+            read_all(tmp_path / 'bag')
+    else:
+        _, messages = read_all(tmp_path / 'bag')
+        assert [(m.topic, m.log_time_ns, m.data) for m in messages] == \
+            [(m.topic, m.log_time_ns, m.data) for m in reference]
 
 
 def test_garbage_file_and_broken_metadata_are_corrupt(tmp_path):
@@ -147,6 +157,12 @@ def test_odometry_topic_without_messages(tmp_path):
         B.BagReader(tmp_path / 'bag')
 
 
+# Undetected changes of the data that a damaged bag may read back as: none for MCAP (every
+# chunk carries a CRC); sqlite3 rows have no checksum, so a flipped bit in a CDR payload reads
+# back as other data: 6 of the 30 damages (seed 5, measured) do, a format limit, pinned here.
+SILENT_ALLOWED = {'mcap': 0, 'sqlite3': 6}
+
+
 @pytest.mark.parametrize('kind', ['mcap', 'sqlite3'])
 def test_any_damage_gives_messages_or_a_bag_error_never_a_crash(tmp_path, kind):
     """Truncations and byte flips all over a bag: either it reads, or BagError; nothing else."""
@@ -157,7 +173,9 @@ def test_any_damage_gives_messages_or_a_bag_error_never_a_crash(tmp_path, kind):
         else write_mcap_dir(tmp_path / 'src', input_records(n_odom=30))
     (data_file,) = [p for p in src.iterdir() if p.name != 'metadata.yaml']
     data = data_file.read_bytes()
-    outcomes = {'read': 0, 'error': 0}
+    _, reference = read_all(src)
+    expected = [(m.topic, m.log_time_ns, m.data) for m in reference]
+    outcomes = {'read': 0, 'error': 0, 'silent': 0}
     for trial in range(30):
         bag = tmp_path / f'bag{trial}'
         shutil.copytree(src, bag)
@@ -170,10 +188,18 @@ def test_any_damage_gives_messages_or_a_bag_error_never_a_crash(tmp_path, kind):
         (bag / data_file.name).write_bytes(bytes(damaged))
         try:
             with B.BagReader(bag) as reader:
+                got = []
                 for message in reader.messages():
                     assert message.msg is not None
-            outcomes['read'] += 1
+                    got.append((message.topic, message.log_time_ns, message.data))
+            # a bag that reads gives back what was written, or a prefix of it (truncated)
+            if got == expected or (trial % 3 == 0 and got == expected[:len(got)]):
+                outcomes['read'] += 1
+            else:
+                outcomes['silent'] += 1
         except B.BagError as err:
             assert '\n' not in str(err)
             outcomes['error'] += 1
+    print(kind, outcomes)
     assert outcomes['error'] > 0
+    assert outcomes['silent'] <= SILENT_ALLOWED[kind], outcomes

@@ -155,7 +155,9 @@ def test_perf_rows(tmp_path, capsys, monkeypatch):
     for r in rows:
         for key in perf.PERF_FIELDS:
             assert isinstance(r[key], (int, float)) and r[key] > 0
-        assert r['p99_step_us'] >= r['mean_step_us'] * 0.5 and r['steps'] == 50
+        # numpy's linear p99 of n = 50 samples is x48 + 0.51 (x49 - x48) (sorted, 0-based)
+        # and the mean is at most (49 x48 + x49) / 50: p99 - mean >= 0.49 (x49 - x48) >= 0.
+        assert r['p99_step_us'] >= r['mean_step_us'] * (1.0 - 1e-12) and r['steps'] == 50
         assert r['loop_sim_s_per_wall_s'] > 0.0
         assert r['zones'] == r['obstacles'] and r['merged_zones'] == 0   # zones kept apart
         assert 0.0 <= r['inside_zone_share'] <= 1.0

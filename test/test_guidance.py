@@ -8,7 +8,7 @@ from deepc_avoidance.guidance import Guidance
 from deepc_avoidance.guidance.evaluator import FieldEvaluator
 from deepc_avoidance.sim.vehicle import Vehicle, VehicleParams
 from deepc_avoidance.types import GuidanceParams, METHODS, Obstacle, VehicleState
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -172,8 +172,7 @@ def _integrate(g, start, goal, step_m=0.25, max_len_m=700.0):
 def test_gradient_lines_from_outside_never_enter_the_zone(method, y0, x0, radius):
     g = make(method, [Obstacle.circle('1', 100.0, 0.0, radius)])
     zone_r = g.zones[0].a_m
-    if math.hypot(x0 - 100.0, y0) <= zone_r + 0.5:
-        return
+    assume(math.hypot(x0 - 100.0, y0) > zone_r + 0.5)       # a start outside the zone
     line = _integrate(g, (x0, y0), GOAL)
     dist = np.hypot(line[:, 0] - 100.0, line[:, 1])
     # Every method keeps the safety circle R = r + n L; the line may graze the zone it follows.
@@ -256,14 +255,17 @@ def test_goal_inside_a_zone_is_reported_and_the_vehicle_loiters_on_a_circle_besi
 
 def test_goal_zone_loiter_falls_back_to_the_zone_boundary_when_the_circle_is_not_clear():
     # A second rock 60 m beside S: its zone comes within 2.5 loiter radii of S, so there is
-    # no circle; the vehicle is led around the goal's zone as the field alone does, enters
-    # neither zone and stays near the goal.
+    # no circle; the vehicle is led around the goal's zone as the field alone does (the
+    # field line is the zone boundary itself), never enters the second zone and stays near
+    # the goal. Following the boundary line the vehicle cuts into the goal's zone by its
+    # tracking lag (README "Goal inside a safety zone"): measured 0.42 m, at (217.8, -11.5),
+    # on the side away from the second rock. The run is deterministic (no DDS, fixed step),
+    # so 0.5 m only leaves room for floating-point differences between platforms.
     rocks = [Obstacle.circle('1', 200.0, 0.0, 10.0), Obstacle.circle('2', 247.4, 60.0, 5.0)]
     goal = (205.0, 0.0)
     g, rates, xy = _loiter_flight('geometric', rocks, goal)
     assert g.loiter_circle is None
-    # (measured 0.4 m in at most, where the second zone's field blends in; far from the rock)
-    assert np.hypot(xy[:, 0] - 200.0, xy[:, 1]).min() > 21.6 - 1.0
+    assert np.hypot(xy[:, 0] - 200.0, xy[:, 1]).min() > 21.6 - 0.5
     assert np.hypot(xy[:, 0] - 247.4, xy[:, 1] - 60.0).min() > 20.0 - 0.05
     late = xy[-3000:]
     assert np.hypot(late[:, 0] - goal[0], late[:, 1] - goal[1]).max() < 80.0
@@ -388,3 +390,31 @@ def test_a_reversal_turns_the_long_way_when_the_short_turning_circle_cuts_a_zone
     out = g.step(state, goal)
     assert out.sector == 2                                 # the rock does not block the goal
     assert out.course_rad == pytest.approx(0.75 * math.pi)     # long way: left, clear of it
+
+
+def test_the_reversal_latch_releases_exactly_when_the_gradient_is_within_90_deg():
+    from deepc_avoidance.guidance.latch import TurnLatch
+    params = GuidanceParams()
+    leaves = ZoneArrays.of([])
+    latch = TurnLatch()
+    gradient = math.radians(-170.0)                       # behind, to the right
+    latch.side = 1.0                                      # latched left (the long way)
+    # 190 deg to go on the left: published at heading + 135 deg
+    assert latch.course(gradient, 0.0, 0.0, 0.0, leaves, params) == \
+        pytest.approx(0.75 * math.pi)
+    # The vehicle turns left; 90.5 deg still to go on the latched side: latched, the gradient
+    # (within 135 deg) is published as it is.
+    yaw = gradient - math.radians(90.5) + 2.0 * math.pi
+    assert latch.course(gradient, yaw, 0.0, 0.0, leaves, params) == pytest.approx(gradient)
+    assert latch.side == 1.0
+    # 89.5 deg to go: released.
+    yaw = gradient - math.radians(89.5) + 2.0 * math.pi
+    assert latch.course(gradient, yaw, 0.0, 0.0, leaves, params) == pytest.approx(gradient)
+    assert latch.side is None
+    # Released, a gradient 100 deg to the right latches the short way (right), not the old one.
+    latch.course(yaw - math.radians(100.0), yaw, 0.0, 0.0, leaves, params)
+    assert latch.side == -1.0
+    # "Either way": within 90 deg on the other side of the heading releases it too.
+    assert latch.course(yaw + math.radians(89.5), yaw, 0.0, 0.0, leaves, params) == \
+        pytest.approx(yaw + math.radians(89.5))
+    assert latch.side is None

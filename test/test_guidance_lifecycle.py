@@ -11,6 +11,7 @@ import math
 import os
 import time
 
+from dds_domain import claim_domain
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 import pytest
@@ -69,9 +70,9 @@ def setpoints_after(h: Harness, t_s: float) -> list:
 
 @pytest.mark.integration
 def test_lifecycle_states_publish_what_the_contract_says():
-    h = Harness(75, {'autostart': 'false', 'rate_hz': RATE_HZ, 'odom_timeout': 1.0,
-                     'diagnostics_period': 0.5, 'method': 'geometric_2005',
-                     'markers_rate_hz': 5.0}, configured=False)
+    h = Harness({'autostart': 'false', 'rate_hz': RATE_HZ, 'odom_timeout': 1.0,
+                 'diagnostics_period': 0.5, 'method': 'geometric_2005',
+                 'markers_rate_hz': 5.0}, configured=False)
     try:
         assert state(h) == 'unconfigured'
         level, message, values = h.diagnostics(keep_odom=False)
@@ -153,7 +154,7 @@ def test_a_failing_transition_is_reported_and_the_node_stays_usable(monkeypatch,
     from deepc_avoidance.ros import guidance_node as G
 
     context = Context()
-    rclpy.init(context=context, domain_id=76)
+    rclpy.init(context=context, domain_id=claim_domain())
     node = G.GuidanceNode(context=context,
                           parameter_overrides=[Parameter('autostart', value=False)])
     try:

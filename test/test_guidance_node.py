@@ -1,7 +1,8 @@
 """
 Integration tests of the INSTALLED guidance_node over real DDS.
 
-The node runs as a separate process (own ROS_DOMAIN_ID per test class, parameters via
+The node runs as a separate process (a ROS domain of its own per test class, claimed with
+``dds_domain.claim_domain`` so two runs at once do not meet; localhost discovery; parameters via
 ``--ros-args -p``); a test node in a fresh rclpy Context publishes odom/obstacles/current/goal and
 listens to every output. One node process serves all checks of a class, to keep the run short.
 """
@@ -15,12 +16,13 @@ import sys
 import time
 
 from builtin_interfaces.msg import Time
+from dds_domain import claim_domain, release_domain
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -69,7 +71,7 @@ def yaw_of(odom_stamp) -> float:
 class Harness:
     """A guidance_node process and a test node talking to it."""
 
-    def __init__(self, domain_id: int, params: dict, sim_time: bool = False,
+    def __init__(self, params: dict, sim_time: bool = False,
                  params_file: Path = None, configured: bool = True) -> None:
         """
         Start the node process and the test node; wait for the node's first diagnostics.
@@ -78,6 +80,7 @@ class Harness:
         subscriptions are not waited for.
         """
         exe = find_executable()
+        self.domain_id = domain_id = claim_domain()
         level = os.environ.get('GUIDANCE_TEST_LOG_LEVEL', 'warn')     # (debugging: info)
         args = [str(exe), '--ros-args', '--log-level', level]
         if params_file is not None:
@@ -101,6 +104,7 @@ class Harness:
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         # A RELIABLE odom publisher must reach the best-effort (SensorDataQoS) subscription.
         self.pub_odom = self.node.create_publisher(Odometry, 'odom', reliable)
+        self.odom_publisher = self.pub_odom      # the one spin() publishes on
         self.pub_obstacles = self.node.create_publisher(MarkerArray, 'obstacles',
                                                         qos_profile_sensor_data)
         self.pub_current = self.node.create_publisher(TwistStamped, 'current',
@@ -148,7 +152,7 @@ class Harness:
                 if odom is not None:
                     msg = odom_msg(self.now_s(), *odom)
                     self.sent_stamps.add((msg.header.stamp.sec, msg.header.stamp.nanosec))
-                    self.pub_odom.publish(msg)
+                    self.odom_publisher.publish(msg)
             self.executor.spin_once(timeout_sec=0.01)
             if until is not None and until():
                 return
@@ -199,6 +203,19 @@ class Harness:
         self.node.destroy_client(client)
         return future.result().results
 
+    def get_parameters(self, *names):
+        """Call /guidance_node/get_parameters; return {name: value} (string or double)."""
+        client = self.node.create_client(GetParameters, '/guidance_node/get_parameters')
+        assert client.wait_for_service(timeout_sec=5.0)
+        future = client.call_async(GetParameters.Request(names=list(names)))
+        self.executor.spin_until_future_complete(future, timeout_sec=5.0)
+        self.node.destroy_client(client)
+        values = {}
+        for name, v in zip(names, future.result().values):
+            values[name] = (v.string_value if v.type == ParameterType.PARAMETER_STRING
+                            else v.double_value)
+        return values
+
     def output(self) -> str:
         """Return what the node process printed (after it stopped)."""
         try:
@@ -219,7 +236,30 @@ class Harness:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
+        release_domain(self.domain_id)
         return self.proc.returncode
+
+
+def _first_gap_at(received, min_gap_s: float):
+    """Return the index of the first message that came at least min_gap_s after the last."""
+    times = [t for t, _ in received]
+    if min_gap_s <= 0.0:
+        return 0 if times else None
+    for k in range(1, len(times)):
+        if times[k] - times[k - 1] >= min_gap_s:
+            return k
+    return None
+
+
+def _offline_course(method, rock, current, pose):
+    """Return the course of the pure guidance core for one rock (x, y, r) and a current."""
+    from deepc_avoidance.guidance import Guidance
+    from deepc_avoidance.types import GuidanceParams, Obstacle, VehicleState
+    g = Guidance(GuidanceParams(method=method))
+    g.set_world([Obstacle.circle('1', *rock)], current)
+    x, y, yaw, u = pose
+    return g.step(VehicleState(x, y, yaw, u * math.cos(yaw), u * math.sin(yaw)),
+                  (300.0, 0.0)).course_rad
 
 
 def stamp_of(t_s: float) -> Time:
@@ -250,7 +290,8 @@ def tangent_course(vehicle_xy, centre_xy, radius_m, side=+1.0) -> float:
 @pytest.mark.integration
 def test_help_lists_the_parameters_and_exits_zero():
     exe = find_executable()
-    done = subprocess.run([str(exe), '--help'], env=node_env(exe, 29), capture_output=True,
+    done = subprocess.run([str(exe), '--help'], env=node_env(exe, claim_domain()),
+                          capture_output=True,
                           text=True, timeout=30)
     assert done.returncode == 0
     assert 'odom_timeout' in done.stdout and 'usage: guidance_node' in done.stdout
@@ -260,7 +301,8 @@ def test_help_lists_the_parameters_and_exits_zero():
 def test_invalid_start_parameters_exit_non_zero_with_one_line():
     exe = find_executable()
     done = subprocess.run([str(exe), '--ros-args', '-p', 'base_frame:=map'],
-                          env=node_env(exe, 29), capture_output=True, text=True, timeout=30)
+                          env=node_env(exe, claim_domain()), capture_output=True, text=True,
+                          timeout=30)
     assert done.returncode == 2
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and 'must differ' in lines[0], done.stderr
@@ -272,10 +314,10 @@ class TestGuidanceNode:
 
     @classmethod
     def setup_class(cls):
-        """Start the node and the test node (domain 17)."""
-        cls.h = Harness(17, {'method': 'geometric_2005', 'odom_timeout': ODOM_TIMEOUT_S,
-                             'rate_hz': 10.0, 'markers_rate_hz': 5.0, 'max_markers': MAX_MARKERS,
-                             'diagnostics_period': 0.5})
+        """Start the node and the test node (a domain of their own)."""
+        cls.h = Harness({'method': 'geometric_2005', 'odom_timeout': ODOM_TIMEOUT_S,
+                         'rate_hz': 10.0, 'markers_rate_hz': 5.0, 'max_markers': MAX_MARKERS,
+                         'diagnostics_period': 0.5})
 
     @classmethod
     def teardown_class(cls):
@@ -315,7 +357,8 @@ class TestGuidanceNode:
         expected = tangent_course((0.0, 3.0), (100.0, 0.0), R_ZONE_M, side=+1.0)
         assert course.data == pytest.approx(expected, abs=1e-6)
         assert math.atan2(gradient.vector.y, gradient.vector.x) == pytest.approx(expected)
-        assert abs(turn_rate.data) <= 0.1
+        # Along a tangent line the course does not change: r = 0 (not merely <= the clamp).
+        assert turn_rate.data == pytest.approx(0.0, abs=1e-9)
         _, _, values = self.h.diagnostics()
         assert values['active sector'] == '1'
         assert values['obstacles tracked'] == '1' and values['zones'] == '1'
@@ -325,7 +368,7 @@ class TestGuidanceNode:
         _, turn_rate, gradient, _ = self.h.settle((92.0, 6.0, 0.0, 2.0))
         assert gradient.vector.x == pytest.approx(-0.8, abs=1e-6)   # (92, 6) - (100, 0) = 10 m
         assert gradient.vector.y == pytest.approx(0.6, abs=1e-6)
-        assert abs(turn_rate.data) <= 0.1 + 1e-12
+        assert turn_rate.data == pytest.approx(0.0, abs=1e-9)      # along a radial line: r = 0
         level, message, values = self.h.diagnostics()
         assert level == 1 and 'inside' in message
         assert values['inside safety zone'] == 'true' and values['active sector'] == '3'
@@ -346,34 +389,50 @@ class TestGuidanceNode:
         _, _, values = self.h.diagnostics()
         assert values['obstacles tracked'] == '1'
 
+    def gaps(self, n: int, odom, min_first_gap_s: float = 0.0):
+        """Return the gaps [s] between ``n`` consecutive course messages (no time window).
+
+        Collection starts with the first gap of at least ``min_first_gap_s`` (after a rate
+        change: the first tick of the new timer), so a loaded machine only makes it slower.
+        """
+        self.h.clear()
+        self.h.spin(10.0, odom=odom, until=lambda: _first_gap_at(self.h.got['course'],
+                                                                 min_first_gap_s) is not None)
+        k = _first_gap_at(self.h.got['course'], min_first_gap_s)
+        assert k is not None, 'no course messages'
+        self.h.spin(15.0, odom=odom, until=lambda: len(self.h.got['course']) >= k + n + 1)
+        times = [t for t, _ in self.h.got['course'][k:k + n + 1]]
+        assert len(times) == n + 1, len(times)
+        return [b - a for a, b in zip(times, times[1:])]
+
     def test_05_fixed_rate(self):
         self.world()
-        self.h.settle((0.0, 0.0, 0.0, 2.0))
-        self.h.clear()
-        self.h.spin(2.0, odom=(0.0, 0.0, 0.0, 2.0))
-        times = [t for t, _ in self.h.got['course']]
-        assert 12 <= len(times) <= 28, len(times)               # 10 Hz over 2 s, loose
-        gaps = [b - a for a, b in zip(times, times[1:])]
-        assert sorted(gaps)[len(gaps) // 2] == pytest.approx(0.1, abs=0.04)
+        pose = (0.0, 0.0, 0.0, 2.0)
+        self.h.settle(pose)
+        gaps = sorted(self.gaps(20, pose))
+        # 10 Hz: the median gap is the timer period; 0.04 s allows the receive-side jitter
+        # of a loaded 2-core machine (the median of 20 is robust to a few late deliveries).
+        assert gaps[len(gaps) // 2] == pytest.approx(0.1, abs=0.04)
         (result,) = self.h.set_parameters(rate_hz=4.0)                 # live rate change
         assert result.successful, result.reason
-        self.h.spin(0.5, odom=(0.0, 0.0, 0.0, 2.0))
-        self.h.clear()
-        self.h.spin(2.0, odom=(0.0, 0.0, 0.0, 2.0))
-        slow = len(self.h.got['course'])
+        slow = sorted(self.gaps(8, pose, min_first_gap_s=0.18))
         (result,) = self.h.set_parameters(rate_hz=10.0)
         assert result.successful
-        assert 4 <= slow <= 12, slow                           # 4 Hz over 2 s, loose
+        assert slow[len(slow) // 2] == pytest.approx(0.25, abs=0.06)   # 4 Hz
 
     def test_06_stale_odometry_stops_and_resumes_setpoints(self):
         self.world()
         assert self.h.settle((0.0, 0.0, 0.0, 2.0))[0] is not None
-        self.h.spin(ODOM_TIMEOUT_S + 0.3)                       # odometry stops
-        self.h.clear()
-        self.h.spin(0.6)
-        assert self.h.got['course'] == []                      # no setpoints
+        self.h.pose = None                                     # odometry stops
+        # Settle on what the node says (not on a sleep): wait for the stale diagnostics...
+        self.h.spin(10.0, until=lambda: any(
+            m.status[0].level[0] == 2 and 'stale' in m.status[0].message
+            for _, m in self.h.got['diagnostics']))
         level, message, _ = self.h.diagnostics(keep_odom=False)
         assert level == 2 and 'stale' in message
+        self.h.clear()                                         # ...then nothing may come
+        self.h.spin(1.0)
+        assert self.h.got['course'] == []                      # no setpoints
         assert self.h.settle((0.0, 0.0, 0.0, 2.0))[0] is not None   # automatic recovery
         assert self.h.diagnostics()[0] == 0
 
@@ -451,11 +510,16 @@ class TestGuidanceNode:
 
     def test_08_goal_reached_stops_and_a_new_goal_restarts(self):
         self.world(goal=(10.0, 0.0))
-        self.h.spin(0.3, odom=(7.0, 0.0, 0.0, 2.0))            # 3 m from the goal < 5 m
-        self.h.clear()                                         # (drop what was in flight)
-        self.h.spin(0.6, odom=(7.0, 0.0, 0.0, 2.0))
-        assert self.h.got['course'] == []
+        self.h.pose = (7.0, 0.0, 0.0, 2.0)                     # 3 m from the goal < 5 m
+        # Settle on the node's own word that the new pose arrived, then count.
+        self.h.got['diagnostics'].clear()
+        self.h.spin(10.0, odom=self.h.pose, until=lambda: any(
+            m.status[0].message.startswith('goal reached')
+            for _, m in self.h.got['diagnostics']))
         assert self.h.diagnostics()[1].startswith('goal reached')
+        self.h.clear()
+        self.h.spin(1.0, odom=self.h.pose)
+        assert self.h.got['course'] == []
         self.world(goal=(200.0, 0.0))
         course = self.h.settle((7.0, 0.0, 0.0, 2.0))[0]
         assert course is not None and course.data == pytest.approx(0.0, abs=1e-9)
@@ -467,7 +531,8 @@ class TestGuidanceNode:
         courses = [m.data for _, m in self.h.got['course']]
         rates = [m.data for _, m in self.h.got['turn_rate']]
         assert courses and all(math.isfinite(c) for c in courses)
-        assert all(abs(r) <= 0.1 + 1e-12 for r in rates)
+        # Far from the zone the line is a straight tangent to it: r = 0 (not only clamped).
+        assert rates and all(abs(r) <= 1e-9 for r in rates)
         assert max(courses) - min(courses) < 1e-6               # steady: no oscillation
         level, _, values = self.h.diagnostics()
         assert values['goal in zone'] == 'true' and level == 1
@@ -492,13 +557,16 @@ class TestGuidanceNode:
         assert {'merged_zones', 'member_zones', 'blending_rings', 'gradient', 'goal'} <= set(by_ns)
         merged = by_ns['merged_zones'][0]
         assert merged.type == Marker.LINE_STRIP and merged.header.frame_id == 'map'
-        # The common zone contains both member zones: every member vertex inside it.
-        xs = [p.x for p in merged.points]
-        ys = [p.y for p in merged.points]
+        # The common zone contains both member zones: every member vertex inside its outline
+        # (a polygon test, not a bounding box: 1e-6 m for the float32-free Point fields).
+        from matplotlib.path import Path as Polygon
+        outline = Polygon([(p.x, p.y) for p in merged.points])
+        assert len(by_ns['member_zones']) == 2
         for member in by_ns['member_zones']:
-            for p in member.points:
-                assert min(xs) - 1e-6 <= p.x <= max(xs) + 1e-6
-                assert min(ys) - 1e-6 <= p.y <= max(ys) + 1e-6
+            vertices = [(p.x, p.y) for p in member.points]
+            assert len(vertices) > 8
+            assert outline.contains_points(vertices, radius=1e-6).all() or \
+                outline.contains_points(vertices, radius=-1e-6).all()
         assert by_ns['gradient'][0].type == Marker.ARROW
 
     def test_11_refused_parameters_keep_the_old_value_and_good_ones_apply(self):
@@ -510,8 +578,17 @@ class TestGuidanceNode:
         assert not result.successful and 'method' in result.reason
         (result,) = self.h.set_parameters(rate_hz=1000.0)              # descriptor range
         assert not result.successful
+        (result,) = self.h.set_parameters(safety_factor=-1.0)
+        assert not result.successful
+        # Every refused update kept the old value: read back, and in use.
+        assert self.h.get_parameters('base_frame', 'method', 'rate_hz', 'safety_factor') == {
+            'base_frame': 'base_link', 'method': 'geometric_2005', 'rate_hz': 10.0,
+            'safety_factor': 2.0}
         _, _, _, cmd_vel = self.h.settle(pose)
         assert cmd_vel.header.frame_id == 'base_link'                  # old value kept
+        assert self.h.diagnostics()[2]['method'] == 'geometric_2005'
+        assert self.h.settle(pose)[0].data == pytest.approx(
+            tangent_course((0.0, 3.0), (100.0, 0.0), R_ZONE_M), abs=1e-6)  # n = 2 still
         (result,) = self.h.set_parameters(safety_factor=4.0)           # live update
         assert result.successful, result.reason
         course = self.h.settle(pose)[0]
@@ -520,6 +597,42 @@ class TestGuidanceNode:
         (result,) = self.h.set_parameters(safety_factor=2.0)
         assert result.successful
 
+    def test_12_best_effort_odometry_is_heard(self):
+        """Odometry from a best-effort publisher reaches the SensorDataQoS subscription."""
+        h = self.h
+        best_effort = h.node.create_publisher(Odometry, 'odom', qos_profile_sensor_data)
+        try:
+            h.spin(10.0, until=lambda: best_effort.get_subscription_count() > 0)
+            assert best_effort.get_subscription_count() > 0
+            self.world(goal=(300.0, 400.0))
+            h.pose = None
+            h.spin(10.0, until=lambda: any(                  # the reliable odometry goes stale
+                m.status[0].level[0] == 2 for _, m in h.got['diagnostics']))
+            h.odom_publisher = best_effort
+            course = h.settle((0.0, 0.0, 0.0, 2.0))[0]
+            assert course is not None, h.diagnostics()
+            assert course.data == pytest.approx(math.atan2(400.0, 300.0), abs=1e-9)
+            for _, g in h.got['gradient']:
+                assert (g.header.stamp.sec, g.header.stamp.nanosec) in h.sent_stamps
+        finally:
+            h.odom_publisher = h.pub_odom
+            h.node.destroy_publisher(best_effort)
+
+    def test_13_marker_stamp_zero_means_now(self):
+        h = self.h
+        pose = (0.0, 3.0, 0.0, 2.0)
+        h.settle(pose)
+        before = h.diagnostics()[2]
+        self.world(marker(0.0, 'sonar', 1, 100.0, 0.0, 20.0))    # header.stamp = 0
+        course = h.settle(pose)[0]
+        assert course.data == pytest.approx(
+            tangent_course((0.0, 3.0), (100.0, 0.0), R_ZONE_M), abs=1e-6)   # used, as now
+        after = h.diagnostics()[2]
+        assert after['obstacles tracked'] == '1'
+        for reason in ('stamp_too_old', 'stamp_in_future'):
+            key = f'rejected: {reason}'
+            assert after.get(key, '0') == before.get(key, '0'), (key, before, after)
+
 
 @pytest.mark.integration
 class TestGuidanceNodeSimTime:
@@ -527,8 +640,8 @@ class TestGuidanceNodeSimTime:
 
     @classmethod
     def setup_class(cls):
-        """Start the node and the test node (domain 18)."""
-        cls.h = Harness(18, {'odom_timeout': ODOM_TIMEOUT_S, 'diagnostics_period': 0.5},
+        """Start the node and the test node (a domain of their own)."""
+        cls.h = Harness({'odom_timeout': ODOM_TIMEOUT_S, 'diagnostics_period': 0.5},
                         sim_time=True, params_file=PARAMS_FILE)
 
     @classmethod
@@ -539,8 +652,11 @@ class TestGuidanceNodeSimTime:
     def test_time_jump_backwards_clears_memory_and_guidance_carries_on(self):
         h = self.h
         pose = (0.0, 3.0, 0.0, 2.0)
-        # Before /clock runs: the goal is kept for later, odometry is dropped (no_clock).
+        # Before /clock runs: goal and current are kept for later, odometry and obstacles are
+        # dropped (no_clock). A rock at (60, -10) sent now must never be tracked.
         h.pub_goal.publish(goal_msg(h.now_s(), 300.0, 0.0))
+        h.pub_current.publish(current_msg(h.now_s(), 1.0, 0.0))
+        h.pub_obstacles.publish(marker_array(marker(h.now_s(), 'sonar', 7, 60.0, -10.0, 8.0)))
         # Long enough for a loaded machine to run the node's odometry callbacks before the
         # clock starts (they are counted as no_clock only then).
         h.spin(1.5, odom=pose)
@@ -551,11 +667,20 @@ class TestGuidanceNodeSimTime:
         course, _, gradient, _ = h.settle(pose)
         assert course is not None, h.output()
         assert yaw_of(gradient.header.stamp) > 999.0           # stamped with sim time
-        assert course.data > 0.1                               # avoiding the rock
+        # The current kept from before /clock deforms the zone (v_res = -v_current, eq. 6):
+        # the course is the one of the deformed zone, not of the circle.
+        with_current = _offline_course('geometric', (100.0, 0.0, 10.0), (1.0, 0.0), pose)
+        circle = tangent_course((0.0, 3.0), (100.0, 0.0), 10.0 + 2.0 * 5.8)
+        assert abs(with_current - circle) > 0.01
+        assert course.data == pytest.approx(with_current, abs=1e-6)
         _, _, values = h.diagnostics()
         assert values['obstacles tracked'] == '1' and values['time jumps'] == '0'
         assert values['method'] == 'geometric'                 # from the parameters file
-        assert int(values['rejected: no_clock']) >= 1
+        assert int(values['rejected: no_clock']) >= 2          # odometry and the early rock
+        h.pub_current.publish(current_msg(h.now_s(), 0.0, 0.0))
+        course = h.settle(pose)[0]
+        # geometric outside a zone of R = 21.6 m >= rho_min = 20 m: the exact tangent
+        assert course.data == pytest.approx(circle, abs=1e-6)
         h.sim_t = 5.0                                          # simulator restart
         course, _, gradient, _ = h.settle(pose, duration_s=0.6)
         assert course is not None

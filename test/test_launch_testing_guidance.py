@@ -13,6 +13,7 @@ from pathlib import Path
 import time
 import unittest
 
+from dds_domain import claim_domain
 import pytest
 
 try:
@@ -25,7 +26,7 @@ try:
 except ImportError:                       # nothing to collect without launch_testing
     launch_testing = None
 
-DOMAIN_ID = 83
+DOMAIN_ID = claim_domain()      # held for the life of the test process
 NAMESPACE = 'lt_auv'
 LAUNCH_FILE = Path(__file__).resolve().parents[1] / 'launch' / 'guidance.launch.py'
 

@@ -1,13 +1,14 @@
 """Tests of the replay command (cli/replay.py): errors, exit statuses, the shipped bags."""
 
+import json
 import math
 
 from deepc_avoidance import replay as R
 from deepc_avoidance.cli import replay as C
 from deepc_avoidance.types import wrap_angle
 import pytest
-from replay_helpers import (error_cases, params_file, run_cli, shipped_bags, straight_run,
-                            write_bag)
+from replay_helpers import (bag_messages, error_cases, params_file, run_cli, shipped_bags,
+                            straight_run, write_bag)
 
 
 def test_bad_bags_give_one_clear_line_and_leave_no_output(tmp_path, capsys):
@@ -47,13 +48,27 @@ def test_at_least_three_bags_are_shipped_and_small():
 
 
 @pytest.mark.parametrize('bag', shipped_bags(), ids=lambda p: p.name)
-def test_shipped_bag_replays_within_tolerance_with_compare(bag, capsys):
+def test_shipped_bag_reproduces_every_recorded_setpoint_exactly(bag, tmp_path, capsys):
+    """bags/README.md: every recorded setpoint reproduced (worst deviation 0, not 'within')."""
     params = bag.parent / f'{bag.name}.params.yaml'
-    argv = [bag, '--compare', '--no-progress'] + (['--params', params] if params.is_file()
-                                                  else [])
+    summary = tmp_path / 'summary.json'
+    argv = [bag, '--compare', '--no-progress', '--summary', summary] + (
+        ['--params', params] if params.is_file() else [])
     rc, out, err = run_cli(capsys, *argv)
     assert rc == C.EXIT_OK, out + err
     assert 'compare PASSED' in out
+    gradients = sum(1 for topic, _, _ in bag_messages(bag)
+                    if topic.endswith('guidance/gradient'))
+    assert gradients > 1000                     # a real flight, not a stub
+    cmp = json.loads(summary.read_text())['compare']
+    # Every recorded setpoint compared (the pass rule itself accepts half), none skipped.
+    assert (cmp['recorded'], cmp['matched']) == (gradients, gradients)
+    assert (cmp['unmatched'], cmp['before_inputs'], cmp['missing']) == (0, 0, {})
+    for channel in ('course', 'turn_rate', 'gradient', 'cmd_vel'):
+        worst = cmp['worst'][channel]
+        assert worst['count'] == gradients, channel
+        # The same code on the same inputs in the same order: bit-identical floats.
+        assert worst['deviation'] == 0.0, (channel, worst)
 
 
 @pytest.mark.parametrize('bag', shipped_bags()[:1], ids=lambda p: p.name)
@@ -69,3 +84,54 @@ def test_shipped_bag_fails_compare_with_a_perturbed_safety_factor(bag, tmp_path,
 
 def test_angle_helpers_are_wrapped():
     assert wrap_angle(3.0 * math.pi) == pytest.approx(math.pi)
+
+
+def test_input_topic_flags_pick_inputs_the_suffix_rule_cannot_find(tmp_path, capsys):
+    """--obstacles-topic, --current-topic, --goal-topic: inputs under other names are used."""
+    import bag_helpers as H
+    from deepc_avoidance import bag as B
+    renamed = {'/goal_pose': '/mission/target', '/obstacles': '/sonar/list',
+               '/current': '/ocean/flow'}
+    records = [(renamed.get(t, t), m, log) for t, m, log in straight_run(
+        goal=(300.0, 0.0), obstacles=[{'id': 1, 'x': 100.0, 'y': 0.0, 'radius': 10.0}], n=1200)]
+    records.append(('/ocean/flow', B.twist_stamped_msg(0, 'map', 1.0, 0.0), 20))
+    bag = write_bag(tmp_path / 'in', records)
+    flags = ['--goal-topic', '/mission/target', '--obstacles-topic', '/sonar/list']
+    docs = {}
+    for name, extra in (('without', []), ('goal_obstacles', flags),
+                        ('all', flags + ['--current-topic', '/ocean/flow'])):
+        summary = tmp_path / f'{name}.json'
+        rc, out, err = run_cli(capsys, bag, '--summary', summary, '--no-progress', *extra)
+        assert rc == C.EXIT_OK, (name, out, err)
+        docs[name] = json.loads(summary.read_text())
+    # Without the flags the bag has no goal (nothing ends in goal_pose): no setpoint at all.
+    assert docs['without']['setpoints'] == 0
+    # With them: the goal 300 m east and the rock on the track are used ...
+    with_inputs = docs['goal_obstacles']
+    assert with_inputs['setpoints'] > 50
+    assert with_inputs['distance_to_goal_end_m'] == pytest.approx(300.0 - 2.0 * 1199 * 0.05,
+                                                                  abs=1.0)
+    assert with_inputs['min_clearance'] == pytest.approx(-10.0, abs=0.2)   # runs through it
+    assert with_inputs['sector_occupancy']['1'] > 0.0
+    # ... and the current, 1 m/s east (v_res = -v_current: the zone stretches west, toward
+    # the vehicle), reaches the zone sooner: more time inside it than without the current.
+    assert docs['all']['time_inside_safety_zone_s'] > with_inputs['time_inside_safety_zone_s']
+
+
+def test_window_flag_sets_the_arrival_order_window_of_compare(tmp_path, capsys):
+    from deepc_avoidance.session import SessionParams
+    from deepc_avoidance.types import GuidanceParams
+    from replay_helpers import node_like_recording
+    params = SessionParams(guidance=GuidanceParams(method='geometric_2005'))
+    bag = write_bag(tmp_path / 'rec', node_like_recording(params))
+    good = params_file(tmp_path / 'good.yaml', '/**', method='geometric_2005')
+    for window_s, code in (('0.1', C.EXIT_OK), ('0', C.EXIT_COMPARE_FAILED)):
+        summary = tmp_path / f'w{window_s}.json'
+        rc, out, err = run_cli(capsys, bag, '--params', good, '--compare', '--window',
+                               window_s, '--summary', summary, '--no-progress')
+        assert rc == code, (window_s, out, err)
+        cmp = json.loads(summary.read_text())['compare']
+        assert cmp['window_s'] == float(window_s)
+        # the node received scans stamped after the odometry sample it used: with no window
+        # those setpoints are not reproduced
+        assert (cmp['reordered'] > 0) == (window_s != '0')

@@ -17,7 +17,8 @@ def test_compare_passes_on_a_node_like_recording_and_a_perturbed_parameter_fails
                        vehicle_length=4.0, max_turn_rate=0.15)
     rc, out, err = run_cli(capsys, bag, '--params', good, '--compare', '--tolerance', '1e-12')
     assert rc == C.EXIT_OK, out + err
-    assert 'compare PASSED' in out and '0 without' not in out
+    assert 'compare PASSED' in out and 'NO replayed setpoint' not in out
+    assert 'skipped' not in out and 'FEWER THAN HALF' not in out
     assert 'BEYOND' not in out
     # The replay is the node's step for the same odometry sample: equal to the last bit.
     with B.BagReader(bag) as reader:

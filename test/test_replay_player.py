@@ -101,14 +101,24 @@ def test_out_with_inputs_holds_inputs_and_the_four_guidance_topics(tmp_path, cap
     topics = {t for t, _, _ in rows}
     assert topics == {'/odom', '/goal_pose', '/guidance/course', '/guidance/turn_rate',
                       '/guidance/gradient', '/guidance/cmd_vel'}
-    odom_stamps = {B.stamp_ns(m.header.stamp) for t, _, m in rows if t == '/odom'}
+    odom_x = {B.stamp_ns(m.header.stamp): m.pose.pose.position.x
+              for t, _, m in rows if t == '/odom'}
+    n_cmd = 0
     for topic, t_ns, m in rows:
         if topic == '/guidance/gradient':
-            assert B.stamp_ns(m.header.stamp) in odom_stamps
+            assert B.stamp_ns(m.header.stamp) in odom_x
             assert math.hypot(m.vector.x, m.vector.y) == pytest.approx(1.0)
         if topic == '/guidance/cmd_vel':
             assert m.header.frame_id == 'base_link' and m.twist.linear.x == 2.0
-            assert abs(m.twist.angular.z) <= 0.1
+            # Free water, heading 0 along y = 0, goal (300, 50): the course is the goal ray
+            # (r = 0 on it), so angular.z = clamp(0.5 * atan2(50, 300 - x), +-0.1): about
+            # 0.083 rad/s here, below the clamp, so a wrong gain or feed-forward shows.
+            x = odom_x[B.stamp_ns(m.header.stamp)]
+            expected = 0.5 * math.atan2(50.0, 300.0 - x)
+            assert expected < 0.1
+            assert m.twist.angular.z == pytest.approx(expected, abs=1e-9)
+            n_cmd += 1
+    assert n_cmd >= 14                     # 30 odometry samples = 1.45 s at 10 Hz ticks
     # The bag opens in one piece for Foxglove: the output directory is a plain rosbag2 MCAP.
     assert sorted(p.name for p in (tmp_path / 'out').iterdir()) == ['metadata.yaml', 'out.mcap']
 

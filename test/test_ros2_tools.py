@@ -21,6 +21,7 @@ import signal
 import subprocess
 import time
 
+from dds_domain import claim_domain
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 import pytest
@@ -178,10 +179,11 @@ def stop(proc: subprocess.Popen, timeout_s: float = 20.0):
 
 
 def test_ros2_run_gives_a_working_node_and_ros2_param_set_refuses_out_of_range():
-    env = env_for(78)
+    domain_id = claim_domain()
+    env = env_for(domain_id)
     assert Path(ros2('prefix', env, options=()).strip(), 'share', 'deepc_avoidance').is_dir()
     proc = start('run_params', env)
-    listener = Listener(78)
+    listener = Listener(domain_id)
     try:
         assert listener.spin(30.0, until=lambda: listener.course, drive=True), 'no setpoint'
         out = ros2('param_set', env)
@@ -196,7 +198,8 @@ def test_ros2_run_gives_a_working_node_and_ros2_param_set_refuses_out_of_range()
 
 
 def test_ros2_lifecycle_set_and_get_through_every_transition():
-    env = env_for(79)
+    domain_id = claim_domain()
+    env = env_for(domain_id)
     proc = start('run_managed', env)
     try:
         assert 'unconfigured [1]' in ros2('lc_get', env)
@@ -217,11 +220,12 @@ def test_ros2_lifecycle_set_and_get_through_every_transition():
 
 
 def test_ros2_run_sim_vehicle_starts_once_a_plain_ros2_run_guidance_node_is_up():
-    env = env_for(80)
+    domain_id = claim_domain()
+    env = env_for(domain_id)
     guidance = start('run', env)             # autostart: configured and active by itself
     # (wall-clock guidance: no /clock subscriber to wait for, wait_for_subscribers 0)
     sim = start('sim_run', env, '-p', 'wait_for_guidance:=60.0', '-p', 'wait_for_subscribers:=0')
-    listener = Listener(80)
+    listener = Listener(domain_id)
     try:
         # sim_vehicle runs (odometry flows) only once guidance_node subscribes goal_pose and
         # publishes guidance/turn_rate, i.e. once it is configured
@@ -238,9 +242,10 @@ def test_ros2_run_sim_vehicle_starts_once_a_plain_ros2_run_guidance_node_is_up()
 
 
 def test_ros2_launch_guidance_in_a_namespace():
-    env = env_for(81)
+    domain_id = claim_domain()
+    env = env_for(domain_id)
     proc = start('launch_guidance', env)
-    listener = Listener(81, namespace='auv1')
+    listener = Listener(domain_id, namespace='auv1')
     try:
         assert listener.spin(40.0, until=lambda: listener.course, drive=True), 'no setpoint'
         assert ('/auv1', 'guidance_node') in listener.nodes()
@@ -251,9 +256,10 @@ def test_ros2_launch_guidance_in_a_namespace():
 
 
 def test_ros2_launch_sim_reaches_the_goal_on_sim_time(tmp_path):
-    env = env_for(82)
+    domain_id = claim_domain()
+    env = env_for(domain_id)
     summary = tmp_path / 'summary.json'
-    listener = Listener(82, namespace='auv2')
+    listener = Listener(domain_id, namespace='auv2')
     proc = start('launch_sim', env, f'summary:={summary}')
     try:
         ended = listener.spin(90.0, until=lambda: proc.poll() is not None)

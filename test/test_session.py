@@ -321,6 +321,14 @@ def test_garbage_never_crashes_nor_yields_non_finite_output(events):
             assert all(math.isfinite(v) for v in (*o.gradient_xy, o.course_rad,
                                                   o.turn_rate_radps))
         s.diagnostics(now)
+    # ...and does not poison it: a good goal and odometry afterwards get a finite setpoint
+    # (without this, a session rejecting everything would pass the loop above).
+    now += 0.1
+    s.on_goal(goal_msg(now, 5000.0, 5000.0), now)
+    s.on_odom(odom_msg(now, 1234.0, -987.0, 0.3, 2.0, 0.0), now)
+    o = s.tick(now).output
+    assert o is not None, s.diagnostics(now)
+    assert all(math.isfinite(v) for v in (*o.gradient_xy, o.course_rad, o.turn_rate_radps))
 
 
 def test_goal_inside_a_zone_diagnostics_name_the_loiter_circle():

@@ -4,6 +4,7 @@ from dataclasses import replace
 import math
 import os
 
+from deepc_avoidance.evaluation.tasks import with_turn_rate
 from deepc_avoidance.plotting import plot_paths, plot_turn_rates
 from deepc_avoidance.sim.runner import run_offline
 from deepc_avoidance.sim.scenario import load_scenario, parse_scenario
@@ -34,13 +35,21 @@ def test_free_water_flies_straight_to_the_goal():
     ('strong_cross_current', 'dipole', False),
 ])
 def test_avoids_and_reaches_goal_within_the_turn_rate_limit(name, method, ground_truth):
+    # geometric flies a vehicle (and saturation) of 0.5 rad/s: its zones are shaped for the
+    # design rate 0.1 rad/s, so the setpoints stay within 0.1 by construction, not by the
+    # clamp. The dipole has no such bound: for it the 0.1 rad/s clamp itself is checked.
     s = _load(name)
+    if method == 'geometric':
+        s = with_turn_rate(s, 0.5)
+    bound = 0.1                                   # design_turn_rate (geometric) / the clamp
     r = run_offline(s, method, ground_truth=ground_truth)
     row = r.row
     assert row['reached'], row
     assert not row['collision'], row
     assert row['min_clearance'] > s.vehicle.length / 2.0
-    assert row['max_abs_turn_rate'] <= s.vehicle.max_turn_rate + 1e-9
+    assert row['max_abs_turn_rate'] <= bound + 1e-9
+    assert max(abs(v) for v in r.turn_rate_radps) <= bound + 1e-9      # every setpoint
+    # The vehicle's own rate adds the heading feedback: within its limit (the vehicle model).
     assert max(abs(v) for v in r.r_radps) <= s.vehicle.max_turn_rate + 1e-9
     assert row['steps'] == len(r.step_us) > 0
     # the obstacle was really in the way: the path is longer than the straight line

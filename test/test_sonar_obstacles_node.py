@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 
+from dds_domain import claim_domain, release_domain
 from deepc_avoidance.perception.pipeline import PerceptionParams, SonarPerception
 from deepc_avoidance.perception.returns import Mount, Scan
 from deepc_avoidance.ros import sonar_obstacles_node
@@ -123,15 +124,16 @@ def bad_cloud(t_s: float) -> PointCloud2:
 class Harness:
     """A sonar_obstacles process and a test node talking to it."""
 
-    def __init__(self, domain_id: int, params: dict) -> None:
-        """Start the node process and the test node; wait until they have matched."""
+    def __init__(self, params: dict) -> None:
+        """Start the node process and the test node (a domain of their own); wait for a match."""
         exe = find_executable()
+        self.domain_id = domain_id = claim_domain()
         args = [str(exe), '--ros-args', '--log-level', 'warn']
         for name, value in params.items():
             args += ['-p', f'{name}:={value}']
         env = dict(os.environ)
         env['ROS_DOMAIN_ID'] = str(domain_id)
-        env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         env['PYTHONUNBUFFERED'] = '1'
         version = f'python{sys.version_info.major}.{sys.version_info.minor}'
         site = exe.parents[2] / 'lib' / version / 'site-packages'
@@ -146,6 +148,7 @@ class Harness:
         self.executor.add_node(self.node)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_odom = self.node.create_publisher(Odometry, 'odom', reliable)
+        self.odom_publisher = self.pub_odom       # the one spin() publishes on
         self.pub_scan = self.node.create_publisher(LaserScan, 'sonar/scan',
                                                    qos_profile_sensor_data)   # best effort
         self.pub_cloud = self.node.create_publisher(PointCloud2, 'sonar/points',
@@ -170,7 +173,7 @@ class Harness:
             now = time.monotonic()
             if scans and now >= next_odom:
                 next_odom = now + 0.05
-                self.pub_odom.publish(odom_msg(time.time()))
+                self.odom_publisher.publish(odom_msg(time.time()))
             if scans and now >= next_scan:
                 next_scan = now + 0.5
                 self.pub_scan.publish(laser_scan(time.time(), **scan_fields))
@@ -239,6 +242,7 @@ class Harness:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
+        release_domain(self.domain_id)
         return self.proc.returncode
 
 
@@ -248,8 +252,8 @@ class TestSonarObstaclesOverDds:
 
     @classmethod
     def setup_class(cls):
-        """Start the node and the test node (domain 61)."""
-        cls.h = Harness(61, {'confirm_hits': 3, 'confirm_window': 5})
+        """Start the node and the test node."""
+        cls.h = Harness({'confirm_hits': 3, 'confirm_window': 5})
 
     @classmethod
     def teardown_class(cls):
@@ -294,6 +298,30 @@ class TestSonarObstaclesOverDds:
         h.spin(3.0, scans=True, until=lambda: h.confirmed())
         assert len(h.confirmed()) == 1
 
+    def test_a_best_effort_odometry_publisher_places_the_scans(self):
+        """Odometry from a best-effort publisher alone places every scan (SensorDataQoS)."""
+        h = self.h
+        best_effort = h.node.create_publisher(Odometry, 'odom', qos_profile_sensor_data)
+        try:
+            h.spin(10.0, until=lambda: best_effort.get_subscription_count() > 0)
+            assert best_effort.get_subscription_count() > 0
+            h.odom_publisher = best_effort
+            # past odom_timeout (1 s): scans can only be placed with the best-effort samples
+            h.spin(2.0, scans=True)
+            before = h.status()[2]
+            h.obstacles.clear()
+            h.spin(3.0, scans=True)
+            after = h.status()[2]
+            assert int(after['scans']) >= int(before['scans']) + 4, (before, after)
+            key = 'rejected no_odom_at_stamp'
+            assert after.get(key, '0') == before.get(key, '0'), (before, after)
+            h.spin(5.0, scans=True, until=lambda: h.confirmed())
+            (m,) = h.confirmed()
+            assert math.hypot(m.pose.position.x - ROCK.x, m.pose.position.y - ROCK.y) < 0.5
+        finally:
+            h.odom_publisher = h.pub_odom
+            h.node.destroy_publisher(best_effort)
+
     def test_a_parameter_that_breaks_a_rule_is_refused(self):
         result = self.h.set_parameter('confirm_hits', 9)          # > confirm_window 5
         assert not result.successful and 'confirm_hits' in result.reason
@@ -306,8 +334,8 @@ class TestSonarObstaclesLifecycle:
 
     @classmethod
     def setup_class(cls):
-        """Start the node and the test node (domain 62)."""
-        cls.h = Harness(62, {'autostart': 'false'})
+        """Start the node and the test node."""
+        cls.h = Harness({'autostart': 'false'})
 
     @classmethod
     def teardown_class(cls):

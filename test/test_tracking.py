@@ -205,6 +205,8 @@ def test_any_update_sequence_keeps_obstacles_finite_and_speeds_capped(events):
         tracker.push_odom(OdomSample(now, 0.1 * now, 0.0, 0.3, 0.1, 0.0))
         update = MarkerUpdate(f's/{ident}', action, now, frame, x, y, 0.2, 4.0, 2.0, 0.0)
         tracker.apply([update], now)
+        if action == 'add':                   # a finite add is tracked, never silently lost
+            assert len(tracker.obstacles(now)) >= 1
         for o in tracker.obstacles(now):
             values = (o.x_m, o.y_m, o.yaw_rad, o.a_m, o.b_m, o.vx_mps, o.vy_mps)
             assert all(math.isfinite(v) for v in values)
