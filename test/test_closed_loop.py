@@ -227,8 +227,10 @@ def test_closed_loop_exit_3_when_the_run_misses_the_scenario_expect(tmp_path):
     proc = _closed_loop(['--scenario', _short_course(tmp_path, 10.0), '--summary',
                          str(summary), '--real-time-factor', '10'])
     assert proc.returncode == 3, proc.stdout + proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith('closed_loop:')]
-    assert lines == ['closed_loop: short_course: goal not reached within 10 s'], proc.stderr
+    # the progress lines ('t = ...') on stderr, then the one line naming the problem
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert lines[-1] == 'closed_loop: short_course: goal not reached within 10 s', proc.stderr
+    assert sum('not reached' in ln for ln in lines) == 1
     row = json.loads(summary.read_text())             # a completed run: the summary is written
     assert row['reached'] is False and row['collision'] is False
 

@@ -655,11 +655,15 @@ class TestGuidanceNodeSimTime:
         # Before /clock runs: goal and current are kept for later, odometry and obstacles are
         # dropped (no_clock). A rock at (60, -10) sent now must never be tracked.
         h.pub_goal.publish(goal_msg(h.now_s(), 300.0, 0.0))
-        h.pub_current.publish(current_msg(h.now_s(), 1.0, 0.0))
-        h.pub_obstacles.publish(marker_array(marker(h.now_s(), 'sonar', 7, 60.0, -10.0, 8.0)))
         # Long enough for a loaded machine to run the node's odometry callbacks before the
-        # clock starts (they are counted as no_clock only then).
-        h.spin(1.5, odom=pose)
+        # clock starts (they are counted as no_clock only then). The current and the rock go
+        # out at 4 Hz, as a current estimator and a sonar would: the first best-effort sample
+        # after discovery can be lost while the node's reader is still matching our writer.
+        for _ in range(6):
+            h.pub_current.publish(current_msg(h.now_s(), 1.0, 0.0))
+            h.pub_obstacles.publish(marker_array(marker(h.now_s(), 'sonar', 7, 60.0, -10.0,
+                                                        8.0)))
+            h.spin(0.25, odom=pose)
         assert h.got['course'] == [] and h.got['diagnostics'] == []
         h.clock_paused = False
         h.spin(0.3, odom=pose)

@@ -88,7 +88,6 @@ def test_angle_helpers_are_wrapped():
 
 def test_input_topic_flags_pick_inputs_the_suffix_rule_cannot_find(tmp_path, capsys):
     """--obstacles-topic, --current-topic, --goal-topic: inputs under other names are used."""
-    import bag_helpers as H
     from deepc_avoidance import bag as B
     renamed = {'/goal_pose': '/mission/target', '/obstacles': '/sonar/list',
                '/current': '/ocean/flow'}

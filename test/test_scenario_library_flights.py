@@ -30,6 +30,8 @@ KNOWN_MISSES = {
     ('scan_trap_u140', 'geometric'): PERCEPTION_DEFECT,
     ('scan_trap_u140', 'geometric_2005'): PERCEPTION_DEFECT,
     ('scan_trap_u140', 'dipole'): PERCEPTION_DEFECT,
+    ('scan_trap_u140', 'apf'): ('finding: the apf reference (a classic potential field) is '
+                                'held in the dead end: goal not reached in 900 s'),
     ('symmetric_axis', 'dipole'): DIPOLE_BASELINE + ' (the symmetric case: on the axis)',
     ('trap_late', 'dipole'): DIPOLE_BASELINE + ' (a dead end seen late)',
 }
