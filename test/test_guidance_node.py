@@ -251,6 +251,15 @@ def _first_gap_at(received, min_gap_s: float):
     return None
 
 
+def _latest(h, ns):
+    """Return the latest ADD marker of namespace ``ns`` received on guidance/markers."""
+    for _, msg in reversed(h.got['markers']):
+        for m in msg.markers:
+            if m.ns == ns and m.action == Marker.ADD:
+                return m
+    return None
+
+
 def _offline_course(method, rock, current, pose):
     """Return the course of the pure guidance core for one rock (x, y, r) and a current."""
     from deepc_avoidance.guidance import Guidance
@@ -681,6 +690,30 @@ class TestGuidanceNodeSimTime:
         assert values['obstacles tracked'] == '1' and values['time jumps'] == '0'
         assert values['method'] == 'geometric'                 # from the parameters file
         assert int(values['rejected: no_clock']) >= 2          # odometry and the early rock
+        # guidance/markers draws the zone after deformation, eqs. (7)-(9) for a circle:
+        # v_rel = |v_res| / v_cruise = 0.5, a = R (1 + v_rel) = 32.4 m along x,
+        # b = R sqrt(1 + v_rel) = 26.45 m, centre 100 - R v_rel = 89.2 m.
+        h.spin(5.0, odom=pose, until=lambda: _latest(h, 'safety_zones') is not None)
+        zone = _latest(h, 'safety_zones')
+        assert zone is not None, 'no safety_zones marker'
+        xs, ys = [p.x for p in zone.points], [p.y for p in zone.points]
+        r_zone = 10.0 + 2.0 * 5.8
+        assert (min(xs), max(xs)) == (pytest.approx(89.2 - 1.5 * r_zone, abs=1e-3),
+                                      pytest.approx(89.2 + 1.5 * r_zone, abs=1e-3))
+        assert (min(ys), max(ys)) == (pytest.approx(-r_zone * math.sqrt(1.5), abs=1e-3),
+                                      pytest.approx(r_zone * math.sqrt(1.5), abs=1e-3))
+        # A goal inside that zone: the loiter circle is drawn (ns goal_loiter), radius
+        # cruise_speed / design_turn_rate = 20 m, and named in the diagnostics.
+        h.got['markers'].clear()
+        h.pub_goal.publish(goal_msg(h.now_s(), 100.0, 5.0))
+        h.spin(5.0, odom=pose, until=lambda: _latest(h, 'goal_loiter') is not None)
+        loiter = _latest(h, 'goal_loiter')
+        assert loiter is not None, 'no goal_loiter marker'
+        ring = [(p.x, p.y) for p in loiter.points[:-1]]
+        cx, cy = sum(x for x, _ in ring) / len(ring), sum(y for _, y in ring) / len(ring)
+        assert all(math.hypot(x - cx, y - cy) == pytest.approx(20.0, abs=1e-6) for x, y in ring)
+        assert h.diagnostics()[2]['goal loiter circle'] != 'none'
+        h.pub_goal.publish(goal_msg(h.now_s(), 300.0, 0.0))
         h.pub_current.publish(current_msg(h.now_s(), 0.0, 0.0))
         course = h.settle(pose)[0]
         # geometric outside a zone of R = 21.6 m >= rho_min = 20 m: the exact tangent
