@@ -6,8 +6,9 @@ Each (scenario, method) pair goes through ``evaluation.tasks.run_task`` (the ben
 ``evaluation.verdict.expectation_problems`` against the scenario's ``expect``. A pair that does
 not meet its ``expect`` today is listed in ``KNOWN_MISSES`` with the reason: it is a strict
 xfail, so it is reported, not loosened, and the day it is fixed the test says so (XPASS fails).
-About 55 s of one core for the whole library and all four methods (measured on the 2-core
-machine: geometric and geometric_2005 about 15 s each, dipole and apf about 12 s each).
+Measured on the 2-core machine, loaded: 86 s wall, 68 s CPU for the 28 scenarios and all four
+methods (geometric and geometric_2005 about 15 s each; scan_* and trap_* are the slow ones,
+1-2.5 s a run; the rest 0.1-0.4 s).
 """
 
 import glob
