@@ -9,6 +9,7 @@ import signal
 import subprocess
 import time
 
+from dds_domain import claim_domain
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 import pytest
@@ -20,7 +21,7 @@ from ros_helpers import goal_msg, odom_msg
 from std_msgs.msg import Float64
 from test_guidance_node import find_executable, node_env
 
-DOMAIN = 62
+DOMAIN = claim_domain()      # held for the life of the test process (dds_domain)
 
 pytestmark = pytest.mark.integration
 

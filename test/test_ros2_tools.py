@@ -296,9 +296,10 @@ def _guidance_pids(group: int) -> list:
 
 
 def test_sigkilled_guidance_node_is_respawned_and_steers_to_the_goal(tmp_path):
-    env = env_for(62)
+    domain_id = claim_domain()
+    env = env_for(domain_id)
     summary = tmp_path / 'summary.json'
-    listener = Listener(62, namespace='auv3')
+    listener = Listener(domain_id, namespace='auv3')
     proc = start('launch_respawn', env, f'summary:={summary}')
     stamps = []
     listener.node.create_subscription(
