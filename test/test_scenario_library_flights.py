@@ -6,9 +6,9 @@ Each (scenario, method) pair goes through ``evaluation.tasks.run_task`` (the ben
 ``evaluation.verdict.expectation_problems`` against the scenario's ``expect``. A pair that does
 not meet its ``expect`` today is listed in ``KNOWN_MISSES`` with the reason: it is a strict
 xfail, so it is reported, not loosened, and the day it is fixed the test says so (XPASS fails).
-Measured on the 2-core machine, loaded: 86 s wall, 68 s CPU for the 28 scenarios and all four
-methods (geometric and geometric_2005 about 15 s each; scan_* and trap_* are the slow ones,
-1-2.5 s a run; the rest 0.1-0.4 s).
+Measured on the 2-core machine at load 7: 207 s wall, 83 s CPU for the 33 scenarios and all
+four methods (at load 3, 28 scenarios: 86 s wall, 68 s CPU); scan_* and trap_* are the slow
+ones, 1-2.5 s of CPU a run, the rest 0.1-0.4 s.
 """
 
 import glob
@@ -31,8 +31,6 @@ KNOWN_MISSES = {
     ('scan_trap_u140', 'geometric'): PERCEPTION_DEFECT,
     ('scan_trap_u140', 'geometric_2005'): PERCEPTION_DEFECT,
     ('scan_trap_u140', 'dipole'): PERCEPTION_DEFECT,
-    ('scan_trap_u140', 'apf'): ('finding: the apf reference (a classic potential field) is '
-                                'held in the dead end: goal not reached in 900 s'),
     ('symmetric_axis', 'dipole'): DIPOLE_BASELINE + ' (the symmetric case: on the axis)',
     ('trap_late', 'dipole'): DIPOLE_BASELINE + ' (a dead end seen late)',
 }
