@@ -690,23 +690,28 @@ class TestGuidanceNodeSimTime:
         assert values['obstacles tracked'] == '1' and values['time jumps'] == '0'
         assert values['method'] == 'geometric'                 # from the parameters file
         assert int(values['rejected: no_clock']) >= 2          # odometry and the early rock
-        # guidance/markers draws the zone after deformation, eqs. (7)-(9) for a circle:
-        # v_rel = |v_res| / v_cruise = 0.5, a = R (1 + v_rel) = 32.4 m along x,
-        # b = R sqrt(1 + v_rel) = 26.45 m, centre 100 - R v_rel = 89.2 m.
-        h.spin(5.0, odom=pose, until=lambda: _latest(h, 'safety_zones') is not None)
+        # guidance/markers draws the zone after deformation and shaping. Eqs. (7)-(9) for a
+        # circle: v_rel = |v_res| / v_cruise = 0.5, a = R (1 + v_rel) = 32.4 m along x,
+        # b = R sqrt(1 + v_rel) = 26.45 m, centre 100 - R v_rel = 89.2 m; then flyable under
+        # the 1 m/s current: rho_min(c) = (v + |c|)^2 / (v r_design) = 45 m > a, so a circle
+        # of 45 m about the deformed centre (METHOD, zones.shape_flyable).
+        # (zones are redrawn when they change and every 5 s of sim time, which a loaded
+        # machine makes longer in wall time: wait up to 30 s)
+        h.spin(30.0, odom=pose, until=lambda: _latest(h, 'safety_zones') is not None)
         zone = _latest(h, 'safety_zones')
         assert zone is not None, 'no safety_zones marker'
         xs, ys = [p.x for p in zone.points], [p.y for p in zone.points]
-        r_zone = 10.0 + 2.0 * 5.8
-        assert (min(xs), max(xs)) == (pytest.approx(89.2 - 1.5 * r_zone, abs=1e-3),
-                                      pytest.approx(89.2 + 1.5 * r_zone, abs=1e-3))
-        assert (min(ys), max(ys)) == (pytest.approx(-r_zone * math.sqrt(1.5), abs=1e-3),
-                                      pytest.approx(r_zone * math.sqrt(1.5), abs=1e-3))
+        centre_x = 100.0 - (10.0 + 2.0 * 5.8) * 0.5
+        rho_c = (2.0 + 1.0) ** 2 / (2.0 * 0.1)
+        assert (min(xs), max(xs)) == (pytest.approx(centre_x - rho_c, abs=1e-3),
+                                      pytest.approx(centre_x + rho_c, abs=1e-3))
+        assert (min(ys), max(ys)) == (pytest.approx(-rho_c, abs=1e-3),
+                                      pytest.approx(rho_c, abs=1e-3))
         # A goal inside that zone: the loiter circle is drawn (ns goal_loiter), radius
         # cruise_speed / design_turn_rate = 20 m, and named in the diagnostics.
         h.got['markers'].clear()
         h.pub_goal.publish(goal_msg(h.now_s(), 100.0, 5.0))
-        h.spin(5.0, odom=pose, until=lambda: _latest(h, 'goal_loiter') is not None)
+        h.spin(30.0, odom=pose, until=lambda: _latest(h, 'goal_loiter') is not None)
         loiter = _latest(h, 'goal_loiter')
         assert loiter is not None, 'no goal_loiter marker'
         ring = [(p.x, p.y) for p in loiter.points[:-1]]

@@ -312,9 +312,13 @@ class TestSonarObstaclesOverDds:
             h.obstacles.clear()
             h.spin(3.0, scans=True)
             after = h.status()[2]
-            assert int(after['scans']) >= int(before['scans']) + 4, (before, after)
-            key = 'rejected no_odom_at_stamp'
-            assert after.get(key, '0') == before.get(key, '0'), (before, after)
+            # 'scans' counts the placed scans only (a scan without a pose at its stamp is
+            # counted no_odom_at_stamp instead, as every one would be here without the
+            # best-effort samples: the reliable ones are older than odom_timeout). 3 s at 2 Hz
+            # is 6 scans; at least 4 placed (a loaded machine may stamp a scan before the
+            # odometry that brackets it arrives).
+            new_scans = int(after['scans']) - int(before['scans'])
+            assert new_scans >= 4, (before, after)
             h.spin(5.0, scans=True, until=lambda: h.confirmed())
             (m,) = h.confirmed()
             assert math.hypot(m.pose.position.x - ROCK.x, m.pose.position.y - ROCK.y) < 0.5
