@@ -47,16 +47,11 @@ def test_at_least_three_bags_are_shipped_and_small():
     assert size < 10 * 1024 * 1024
 
 
-COURSE_NOT_PAIRED = pytest.mark.xfail(strict=True, reason=(
-    'finding: since 726c42e the course is drift-corrected under a current, and '
-    'replay/pairing.py pairs a recorded course with its tick only when it equals the gradient '
-    'direction, so no course of this bag is compared (compare prints "course: not recorded")'))
-
-
 def _bag_cases():
+    # (strong_cross_current: its courses are drift-corrected, up to asin(0.9) off the gradient
+    # direction, and are paired and compared like the others since pairing allows for it.)
     for bag in shipped_bags():
-        marks = [COURSE_NOT_PAIRED] if bag.name == 'strong_cross_current' else []
-        yield pytest.param(bag, id=bag.name, marks=marks)
+        yield pytest.param(bag, id=bag.name)
 
 
 @pytest.mark.parametrize('bag', list(_bag_cases()))
