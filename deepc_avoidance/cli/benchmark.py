@@ -5,8 +5,27 @@ plots, perf, the results report); this command parses the arguments, calls it an
 
 Runs every (scenario, method) pair through the offline closed loop
 (:func:`deepc_avoidance.sim.runner.run_offline`: world + sonar -> the same ``GuidanceSession`` as
-``guidance_node`` -> the vehicle model of ``sim_vehicle``), no DDS, at full speed, spread over
-``--workers`` processes (default 2), with a tqdm progress bar on stderr and the table on stdout.
+``guidance_node`` -> the vehicle model of ``sim_vehicle``), no DDS, at full speed, on Dask
+(``evaluation.tasks.run_tasks``): ``--scheduler ADDRESS`` uses an existing Dask distributed
+cluster (``dask scheduler`` / ``dask worker`` on any machines); without it a ``LocalCluster`` of
+``--workers`` processes on 127.0.0.1 (default: the machine's cores); ``--workers 1`` runs in
+this process on Dask's synchronous scheduler. A tqdm progress bar (rate, ETA over the whole
+campaign) on stderr, the table on stdout; rows are sorted in task order (scenario,
+configuration, method) whatever the order they finished in.
+
+``--rows FILE.jsonl`` appends each finished row to a JSON Lines file as it arrives (one line
+written at once: a kill leaves at most a torn last line, ignored on resume); ``--resume``
+continues such a file: the tasks already in it (same scenario name or seed, method, params,
+sensor, turn-rate and time caps) are not run again (those ``--plot`` draws are), and the
+output is the same as a run that was never interrupted. Without ``--resume`` an existing
+non-empty rows file is refused.
+
+``--sweep NAME=V1,V2,...`` (repeatable): every combination of values of guidance_node
+parameters (``evaluation.sweep.SWEEP_PARAMETERS``: safety_factor, design_turn_rate,
+side_hysteresis, ...), each checked like the node checks it; every (scenario, method) runs with
+each configuration and its rows carry ``params``. The summary then has one line per
+configuration and method, plus the per-configuration lines of the Pareto picture (path /
+shortest path vs peak |r| vs min clearance; ``--pareto FILE.png`` draws it).
 
 Scenarios come from files (``--scenario``) and from the seeded generator
 (:mod:`deepc_avoidance.scenario_gen`, ``--random N --seed S``: seeds S .. S+N-1, scenario names
@@ -54,17 +73,20 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import Any, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from deepc_avoidance.atomic import write_atomic, write_json_atomic
 from deepc_avoidance.cli.common import (count, non_negative_int, OneLineParser, os_error_text,
                                         positive_float, progress_bar, run_command)
 from deepc_avoidance.evaluation.perf import LOOP_SCENARIO, PERF_REPEATS, PERF_STEPS, run_perf
-from deepc_avoidance.evaluation.plots import MAX_PLOTTED_SCENARIOS, write_plots
-from deepc_avoidance.evaluation.tables import (failure_lines, markdown_table, summarize,
-                                               summary_cells, table_cells, text_table)
-from deepc_avoidance.evaluation.tasks import (library_files, run_tasks, suite_tasks,
-                                              with_turn_rate)
+from deepc_avoidance.evaluation.plots import MAX_PLOTTED_SCENARIOS, write_pareto, write_plots
+from deepc_avoidance.evaluation.rows_file import key_of, RowsFile, RowsFileError
+from deepc_avoidance.evaluation.sweep import parse_sweep, SweepError, SWEEP_PARAMETERS
+from deepc_avoidance.evaluation.tables import (configuration_cells, configurations,
+                                               failure_lines, markdown_table, summarize,
+                                               summary_cells, swept, table_cells, text_table)
+from deepc_avoidance.evaluation.tasks import (library_files, run_tasks, suite_tasks, Task,
+                                              task_id, with_turn_rate)
 from deepc_avoidance.sim.runner import SENSORS
 from deepc_avoidance.sim.scenario import load_scenario, Scenario, ScenarioError
 from deepc_avoidance.types import BENCHMARK_METHODS
@@ -79,6 +101,22 @@ def _progress_bar(total: int, desc: str) -> Any:
     return progress_bar(total, unit='run', dynamic_ncols=True)
 
 
+def _campaign_bar(done: int) -> Any:
+    """Return a bar factory over the whole campaign: ``done`` runs already in the rows file."""
+    def factory(total: int, desc: str) -> Any:
+        return progress_bar(total + done, initial=done, unit='run', dynamic_ncols=True,
+                            smoothing=0.05)
+    return factory
+
+
+def default_workers() -> int:
+    """Return the cores this process may use (the default of ``--workers``)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:          # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the command-line parser of ``benchmark``."""
     p = OneLineParser(prog='benchmark', collapse=False, description=(
@@ -89,6 +127,13 @@ def build_parser() -> argparse.ArgumentParser:
         'Plots: one scenario -> FILE.png (paths) and FILE_turn_rate.png; several -> '
         'FILE_<scenario>.png\nand FILE_<scenario>_turn_rate.png (first '
         f'{MAX_PLOTTED_SCENARIOS} scenarios).\n'
+        'Engine: Dask. --scheduler tcp://HOST:8786 runs on an existing cluster (start it with\n'
+        '`dask scheduler` and `dask worker tcp://HOST:8786 --nthreads 1` on each machine, the\n'
+        'package installed there); else a LocalCluster of --workers processes; --workers 1:\n'
+        "in this process (Dask's synchronous scheduler). Rows are identical whatever runs them.\n"
+        'Campaigns: --rows FILE.jsonl streams each finished row; after a kill, the same command\n'
+        'with --resume runs only what is missing. --sweep NAME=V1,V2 (repeatable) over: '
+        f'{", ".join(SWEEP_PARAMETERS)}.\n'
         'Exit: 0 all runs completed (failures are results), 1 a run raised an error, '
         '2 bad arguments.'))
     p.add_argument('--scenario', nargs='+', action='extend', metavar='FILE', default=[],
@@ -120,8 +165,22 @@ def build_parser() -> argparse.ArgumentParser:
                         'limit and guidance max_turn_rate), e.g. 0.5 so saturation hides nothing')
     p.add_argument('--max-time', type=positive_float, metavar='S',
                    help='cap every run at S simulated seconds (default: the scenario max_time)')
-    p.add_argument('--workers', type=count, default=2, metavar='K',
-                   help='worker processes (default 2)')
+    p.add_argument('--workers', type=count, default=None, metavar='K',
+                   help='worker processes of the local Dask cluster (default: the cores, '
+                        f'{default_workers()} here); 1: in this process')
+    p.add_argument('--scheduler', metavar='ADDRESS',
+                   help='address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786): run '
+                        'the tasks on its workers instead of a local cluster')
+    p.add_argument('--rows', metavar='FILE.jsonl',
+                   help='append each finished row to this JSON Lines file as it arrives')
+    p.add_argument('--resume', action='store_true',
+                   help='with --rows: continue that file, skipping the tasks already in it')
+    p.add_argument('--sweep', action='append', default=[], metavar='NAME=V1,V2,...',
+                   help='run every combination of these guidance parameter values (repeatable);'
+                        ' rows carry their params')
+    p.add_argument('--pareto', metavar='FILE.png',
+                   help='Pareto picture of the configurations: path / shortest vs peak |r| vs '
+                        'min clearance')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     return p
 
@@ -187,24 +246,75 @@ def _perf(args: argparse.Namespace, methods: List[str], scenarios: List[Scenario
     return 0
 
 
-def _suite(args: argparse.Namespace, methods: List[str], scenarios: List[Scenario]) -> int:
-    """Run the suite: print the tables, write rows, Markdown and plots; return the status."""
+def _plan(args: argparse.Namespace, methods: List[str], scenarios: List[Scenario]
+          ) -> Tuple[List[Any], List[Task]]:
+    """Return the sources and the tasks of the suite (every source x configuration x method)."""
     sources: List[Any] = list(scenarios)
     if args.random is not None:
         sources += list(range(args.seed, args.seed + args.random))
+    try:
+        configs = parse_sweep(args.sweep, methods)
+    except SweepError as e:
+        raise UsageError(str(e))
     plotted = min(len(sources), MAX_PLOTTED_SCENARIOS) if args.plot else 0
     tasks = suite_tasks(sources, methods, turn_rate_radps=args.vehicle_turn_rate,
                         max_time_s=args.max_time, plotted=plotted, traps=args.traps,
-                        sensor=args.sensor)
-    results = run_tasks(tasks, args.workers,
-                        progress=None if args.no_progress else _progress_bar)
-    rows = [r for r, _ in results]
-    trajectories = [tr for _, tr in results if tr is not None]
+                        sensor=args.sensor, configurations=configs)
+    return sources, tasks
+
+
+def _execute(args: argparse.Namespace, tasks: List[Task]
+             ) -> Tuple[List[Dict[str, Any]], List[Dict[str, Any]]]:
+    """Run the tasks not yet in ``--rows`` (streaming each row there); return (rows in task
+    order, trajectories)."""
+    rows_file = None
+    if args.rows:
+        try:
+            rows_file = RowsFile(args.rows, args.resume)
+        except RowsFileError as e:
+            raise UsageError(str(e))
+    try:
+        done: Dict[int, Dict[str, Any]] = {}
+        todo = []
+        for t in tasks:
+            row = rows_file.done.get(key_of(task_id(t))) if rows_file else None
+            if row is not None and not t.keep_trajectory:
+                done[t.index] = row
+            else:
+                todo.append(t)
+        on_row = None
+        if rows_file is not None:
+            def on_row(task: Task, row: Dict[str, Any]) -> None:
+                rows_file.append(task_id(task), row)
+        results = run_tasks(todo, args.workers or default_workers(), scheduler=args.scheduler,
+                            progress=None if args.no_progress else _campaign_bar(len(done)),
+                            on_row=on_row)
+    finally:
+        if rows_file is not None:
+            rows_file.close()
+    for t, (row, _) in zip(sorted(todo, key=lambda t: t.index), results):
+        done[t.index] = row
+    rows = [done[i] for i in sorted(done)]
+    return rows, [tr for _, tr in results if tr is not None]
+
+
+def _suite(args: argparse.Namespace, methods: List[str], scenarios: List[Scenario]) -> int:
+    """Run the suite: print the tables, write rows, Markdown and plots; return the status."""
+    sources, tasks = _plan(args, methods, scenarios)
+    rows, trajectories = _execute(args, tasks)
     header, cells = table_cells(rows)
     print(text_table(header, cells))
     s_header, s_cells = summary_cells(summarize(rows))
-    print(f'\nsummary per method ({len(sources)} scenarios)')
+    sweeping = swept(rows)
+    print(f'\nsummary per {"configuration and " if sweeping else ""}method '
+          f'({len(sources)} scenarios)')
     print(text_table(s_header, s_cells))
+    entries = configurations(rows)
+    c_header, c_cells = configuration_cells(entries)
+    if sweeping or args.pareto:
+        print(f'\nconfigurations ({len(entries)}; path / shortest path of the campaign on the '
+              'same scenario, largest peak |r|, smallest clearance)')
+        print(text_table(c_header, c_cells))
     failures = failure_lines(rows)
     print(f'\nfailures: {len(failures)}')
     for line in failures:
@@ -213,11 +323,14 @@ def _suite(args: argparse.Namespace, methods: List[str], scenarios: List[Scenari
         write_json_atomic(args.json, rows)
     if args.markdown:
         text = (markdown_table(header, cells) + '\n\n' + markdown_table(s_header, s_cells)
+                + (('\n\n' + markdown_table(c_header, c_cells)) if sweeping else '')
                 + f'\n\nFailures: {len(failures)}\n' + ''.join(f'\n- {x}' for x in failures))
         write_text(args.markdown, text + '\n')
     if args.plot:
         for f in write_plots(args.plot, trajectories):
             print(f'plot: {f}', file=sys.stderr)
+    if args.pareto:
+        print(f'plot: {write_pareto(args.pareto, entries)}', file=sys.stderr)
     errors = sum(1 for r in rows if (r['failure'] or '').startswith('error'))
     if errors:
         print(f'benchmark: {errors} run(s) raised an error (see failures)', file=sys.stderr)
@@ -231,11 +344,20 @@ def _main(argv: Optional[Sequence[str]]) -> int:
     except SystemExit as e:        # --help (0) or a bad argument (2, message already printed)
         return int(e.code or 0)
     methods = list(dict.fromkeys(args.method)) or list(BENCHMARK_METHODS)
-    for path in (args.json, args.markdown, args.plot):
+    for path in (args.json, args.markdown, args.plot, args.rows, args.pareto):
         if path and os.path.isdir(path):
             raise UsageError(f'output path {path} is a directory')
-    if args.plot and args.perf:
-        raise UsageError('--plot and --perf cannot be combined')
+    if args.perf:
+        for flag, given in (('--plot', args.plot), ('--rows', args.rows),
+                            ('--sweep', args.sweep), ('--pareto', args.pareto),
+                            ('--scheduler', args.scheduler)):
+            if given:
+                raise UsageError(f'{flag} and --perf cannot be combined')
+    if args.resume and not args.rows:
+        raise UsageError('--resume needs --rows FILE.jsonl')
+    if args.scheduler and args.workers is not None:
+        raise UsageError('--workers is for the local cluster; --scheduler uses the workers '
+                         'of that cluster')
     if args.random is None and args.seed != 0 and not args.perf:
         raise UsageError('--seed needs --random N')
     if args.traps and args.random is None:

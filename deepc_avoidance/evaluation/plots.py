@@ -25,6 +25,7 @@ def write_plots(path: str, trajectories: Sequence[Dict[str, Any]]) -> List[str]:
     method) had built at its last tick. Returns the files written.
     """
     from deepc_avoidance import plotting
+    from deepc_avoidance.evaluation.tables import params_label
     by_scenario: Dict[str, List[Dict[str, Any]]] = {}
     for tr in trajectories:
         by_scenario.setdefault(tr['scenario'].name, []).append(tr)
@@ -34,12 +35,54 @@ def write_plots(path: str, trajectories: Sequence[Dict[str, Any]]) -> List[str]:
         scenario = runs[0]['scenario']
         zone_run = next((r for r in runs if r['method'] == 'geometric'), runs[0])
         paths_png, rate_png = names[name]
+
+        def label(r: Dict[str, Any]) -> str:
+            return (f'{r["method"]} {params_label(r["params"])}' if r.get('params')
+                    else r['method'])
         written.append(plotting.plot_paths(
-            paths_png, {r['method']: (r['x_m'], r['y_m']) for r in runs}, scenario=scenario,
+            paths_png, {label(r): (r['x_m'], r['y_m']) for r in runs}, scenario=scenario,
             zones=zone_run['zones'],
             title=f'{name}: paths (dotted: {zone_run["method"]} zones at its last tick)'))
         written.append(plotting.plot_turn_rates(
-            rate_png, {r['method']: (r['tick_t_s'], r['turn_rate_radps']) for r in runs},
+            rate_png, {label(r): (r['tick_t_s'], r['turn_rate_radps']) for r in runs},
             max_turn_rate_radps=scenario.vehicle.max_turn_rate,
             title=f'{name}: turn-rate setpoint r'))
     return written
+
+
+def write_pareto(path: str, entries: Sequence[Dict[str, Any]]) -> str:
+    """
+    Draw the Pareto picture of a campaign's configurations (``tables.configurations``).
+
+    One point per (configuration, method): path / shortest path (x) against the peak
+    turn-rate setpoint |r| (y), coloured by the smallest clearance; the Pareto-optimal points
+    (shorter, calmer and farther at once than no other) ringed and labelled. Returns the file.
+    """
+    from deepc_avoidance import plotting
+    from matplotlib.figure import Figure
+    shown = [e for e in entries if e['path_ratio'] is not None and e['peak_turn_rate'] is not None
+             and e['min_clearance'] is not None]
+    methods = list(dict.fromkeys(e['method'] for e in entries))
+    fig = Figure(figsize=(8.0, 6.0))
+    ax = fig.add_subplot(1, 1, 1)
+    if shown:
+        points = ax.scatter([e['path_ratio'] for e in shown],
+                            [e['peak_turn_rate'] for e in shown],
+                            c=[e['min_clearance'] for e in shown], cmap='viridis', s=60,
+                            edgecolors=['black' if e['pareto'] else 'none' for e in shown],
+                            linewidths=1.5, zorder=3)
+        fig.colorbar(points, ax=ax, label='min clearance [m]')
+        for e in shown:
+            if e['pareto'] or len(shown) <= 12:
+                text = e['config'] + (f' [{e["method"]}]' if len(methods) > 1 else '')
+                ax.annotate(text, (e['path_ratio'], e['peak_turn_rate']), fontsize=7,
+                            xytext=(4, 4), textcoords='offset points')
+    else:
+        ax.text(0.5, 0.5, 'no configuration solved a scenario', ha='center',
+                transform=ax.transAxes)
+    ax.set_xlabel('path / shortest path of the campaign on the same scenario (solved runs)')
+    ax.set_ylabel('peak turn-rate setpoint |r| [rad/s]')
+    ax.set_title(f'{len(entries)} configurations x methods; ringed: Pareto-optimal '
+                 '(path, peak |r|, clearance)')
+    ax.grid(True, alpha=0.3)
+    return plotting.save_figure(fig, path)

@@ -36,8 +36,13 @@ def _cells(items: Iterable[Dict[str, Any]], columns: Sequence[Tuple[str, str, st
 
 
 def table_cells(rows: Iterable[Dict[str, Any]]) -> Tuple[List[str], List[List[str]]]:
-    """Return the table header and cells of the rows."""
-    return _cells(rows, TABLE_COLUMNS)
+    """Return the table header and cells of the rows (with their configuration, if any)."""
+    rows = list(rows)
+    if not swept(rows):
+        return _cells(rows, TABLE_COLUMNS)
+    labelled = [{**r, 'config': params_label(r.get('params'))} for r in rows]
+    return _cells(labelled, TABLE_COLUMNS[:2] + (('config', 'configuration', 's'),)
+                  + TABLE_COLUMNS[2:])
 
 
 def text_table(header: Sequence[str], cells: Sequence[Sequence[str]]) -> str:
@@ -58,30 +63,44 @@ def markdown_table(header: Sequence[str], cells: Sequence[Sequence[str]]) -> str
     return '\n'.join(lines)
 
 
+def params_label(params: Any) -> str:
+    """Return ``name=value ...`` of a row's ``params`` (``default`` for none)."""
+    return ' '.join(f'{k}={v:g}' if isinstance(v, float) else f'{k}={v}'
+                    for k, v in (params or {}).items()) or 'default'
+
+
+def swept(rows: Iterable[Dict[str, Any]]) -> bool:
+    """Return whether any row carries parameter overrides (a ``--sweep`` campaign)."""
+    return any(r.get('params') for r in rows)
+
+
 def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
     """
-    Return one summary per method over all scenarios.
+    Return one summary per method (per configuration and method when rows carry ``params``:
+    field ``config``, the ``params_label``) over all scenarios.
 
     Fields: method, runs, reached, collisions, failures, unexpected (runs whose result
     contradicts the scenario's ``expect``), errors, near_misses (sum),
     side_switches (sum), max_abs_turn_rate (max), mean of the per-run peaks, and
     ``path_vs_dipole``: the mean ratio path / dipole path over the scenarios both solved
-    (reached, no collision), with ``shorter_or_equal`` of those and their count ``paired``.
+    (reached, no collision; the dipole of the same configuration), with ``shorter_or_equal``
+    of those and their count ``paired``.
     """
-    methods: List[str] = []
+    groups: Dict[Tuple[str, str], List[Dict[str, Any]]] = {}
     for r in rows:
-        if r['method'] not in methods:
-            methods.append(r['method'])
-    dipole = {r['scenario']: r for r in rows
+        groups.setdefault((params_label(r.get('params')), r['method']), []).append(r)
+    dipole = {(r['scenario'], params_label(r.get('params'))): r for r in rows
               if r['method'] == 'dipole' and r['reached'] and not r['collision']}
+    by_config = swept(rows)
     out = []
-    for m in methods:
-        mine = [r for r in rows if r['method'] == m]
+    for (config, m), mine in groups.items():
         ok = [r for r in mine if r['reached'] and not r['collision']]
         peaks = [r['max_abs_turn_rate'] for r in mine if r['max_abs_turn_rate'] is not None]
-        ratios = [r['path_length'] / dipole[r['scenario']]['path_length'] for r in ok
-                  if r['scenario'] in dipole and dipole[r['scenario']]['path_length'] > 0.0]
+        pairs = [(r, dipole.get((r['scenario'], config))) for r in ok]
+        ratios = [r['path_length'] / d['path_length'] for r, d in pairs
+                  if d is not None and d['path_length'] > 0.0]
         out.append({
+            **({'config': config} if by_config else {}),
             'method': m, 'runs': len(mine), 'reached': sum(bool(r['reached']) for r in mine),
             'collisions': sum(bool(r['collision']) for r in mine),
             'failures': len(mine) - len(ok),
@@ -110,8 +129,68 @@ SUMMARY_COLUMNS = (
 
 
 def summary_cells(summary: Iterable[Dict[str, Any]]) -> Tuple[List[str], List[List[str]]]:
-    """Return the header and cells of the per-method summary."""
-    return _cells(summary, SUMMARY_COLUMNS)
+    """Return the header and cells of the per-method summary (configuration first, if any)."""
+    summary = list(summary)
+    columns = SUMMARY_COLUMNS
+    if any('config' in s for s in summary):
+        columns = (('config', 'configuration', 's'),) + columns
+    return _cells(summary, columns)
+
+
+def configurations(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
+    """
+    Return one entry per (configuration, method): the three axes of the Pareto picture.
+
+    ``path_ratio``: mean over the runs it solved (reached, no collision) of path / the
+    shortest path any configuration and method of the campaign solved the same scenario with;
+    ``peak_turn_rate``: the largest peak |r| of its runs [rad/s]; ``min_clearance``: its
+    smallest clearance [m]; ``solved`` / ``runs``; ``pareto``: no other entry is at least as
+    good on all three (shorter, calmer, farther) and better on one.
+    """
+    def ok(r: Dict[str, Any]) -> bool:
+        return bool(r['reached']) and not r['collision'] and bool(r['path_length'])
+
+    best: Dict[str, float] = {}
+    for r in rows:
+        if ok(r):
+            best[r['scenario']] = min(best.get(r['scenario'], float('inf')), r['path_length'])
+    groups: Dict[Tuple[str, str], List[Dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((params_label(r.get('params')), r['method']), []).append(r)
+    out = []
+    for (config, method), mine in groups.items():
+        ratios = [r['path_length'] / best[r['scenario']] for r in mine if ok(r)]
+        peaks = [r['max_abs_turn_rate'] for r in mine if r['max_abs_turn_rate'] is not None]
+        clear = [r['min_clearance'] for r in mine if r['min_clearance'] is not None]
+        out.append({'config': config, 'method': method, 'runs': len(mine),
+                    'solved': len(ratios),
+                    'path_ratio': float(np.mean(ratios)) if ratios else None,
+                    'peak_turn_rate': max(peaks) if peaks else None,
+                    'min_clearance': min(clear) if clear else None})
+    for e in out:
+        e['pareto'] = e['path_ratio'] is not None and not any(
+            _dominates(o, e) for o in out if o is not e and o['path_ratio'] is not None)
+    return out
+
+
+def _dominates(a: Dict[str, Any], b: Dict[str, Any]) -> bool:
+    """Whether ``a`` is no worse than ``b`` on all three axes and better on one."""
+    worse = (a['path_ratio'] - b['path_ratio'], a['peak_turn_rate'] - b['peak_turn_rate'],
+             b['min_clearance'] - a['min_clearance'])
+    return all(x <= 0.0 for x in worse) and any(x < 0.0 for x in worse)
+
+
+CONFIG_COLUMNS = (
+    ('config', 'configuration', 's'), ('method', 'method', 's'), ('runs', 'runs', 'd'),
+    ('solved', 'solved', 'd'), ('path_ratio', 'path / shortest', '.3f'),
+    ('peak_turn_rate', 'peak |r| [rad/s]', '.3f'), ('min_clearance', 'min clr [m]', '.1f'),
+    ('pareto', 'Pareto', ''))
+
+
+def configuration_cells(entries: Iterable[Dict[str, Any]]
+                        ) -> Tuple[List[str], List[List[str]]]:
+    """Return the header and cells of the per-configuration lines (``configurations``)."""
+    return _cells(entries, CONFIG_COLUMNS)
 
 
 def failure_lines(rows: Iterable[Dict[str, Any]]) -> List[str]:
@@ -120,5 +199,6 @@ def failure_lines(rows: Iterable[Dict[str, Any]]) -> List[str]:
     for r in rows:
         if r['failure']:
             seed = f' (seed {r["seed"]})' if r.get('seed') is not None else ''
-            lines.append(f'{r["scenario"]}{seed} [{r["method"]}]: {r["failure"]}')
+            config = f' {{{params_label(r["params"])}}}' if r.get('params') else ''
+            lines.append(f'{r["scenario"]}{seed} [{r["method"]}]{config}: {r["failure"]}')
     return lines

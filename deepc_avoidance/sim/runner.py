@@ -28,7 +28,8 @@ import time
 from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 from deepc_avoidance.adapters import CurrentSample, GoalSample, MarkerUpdate, OdomSample
-from deepc_avoidance.params import scenario_session_params, SessionParams
+from deepc_avoidance.params import (scenario_session_params, session_params as node_params,
+                                    SessionParams)
 from deepc_avoidance.session import GuidanceSession
 from deepc_avoidance.sim.scan_sensor import ScanSensor
 from deepc_avoidance.sim.scenario import Scenario
@@ -103,14 +104,22 @@ def guidance_params(scenario: Scenario, method: str,
 
 def session_params(scenario: Scenario, method: str, *, rate_hz: float = 10.0,
                    guidance_overrides: Optional[Mapping[str, Any]] = None,
-                   session_overrides: Optional[Mapping[str, Any]] = None) -> SessionParams:
-    """Build the session parameters of a run (``deepc_avoidance.params.scenario_values``)."""
-    params = scenario_session_params(scenario, method, rate_hz=rate_hz)
+                   session_overrides: Optional[Mapping[str, Any]] = None,
+                   params: Optional[Mapping[str, Any]] = None) -> SessionParams:
+    """Build the session parameters of a run (``deepc_avoidance.params.scenario_values``).
+
+    ``params``: guidance_node parameter values by name (``deepc_avoidance.params``), applied
+    over the scenario's; then the field overrides.
+    """
+    out = scenario_session_params(scenario, method, rate_hz=rate_hz)
+    if params:
+        out = node_params(params, base=out)
     if guidance_overrides:
-        params = replace(params, guidance=guidance_params(scenario, method, guidance_overrides))
+        guidance_params(scenario, method, guidance_overrides)    # the names are checked
+        out = replace(out, guidance=replace(out.guidance, **dict(guidance_overrides)))
     if session_overrides:
-        params = replace(params, **dict(session_overrides))
-    return params
+        out = replace(out, **dict(session_overrides))
+    return out
 
 
 SENSORS = ('markers', 'scan')
@@ -227,7 +236,8 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
                 sonar_frame: str = 'world',
                 guidance_overrides: Optional[Mapping[str, Any]] = None,
                 session_overrides: Optional[Mapping[str, Any]] = None,
-                max_time_s: Optional[float] = None, sensor: Optional[str] = None) -> RunResult:
+                max_time_s: Optional[float] = None, sensor: Optional[str] = None,
+                params: Optional[Mapping[str, Any]] = None) -> RunResult:
     """
     Fly one scenario in the offline closed loop.
 
@@ -244,6 +254,9 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
     :param sensor: ``'markers'`` (the obstacle-list sonar) or ``'scan'`` (the raw-scan sonar
         model and the ``sonar_obstacles`` core in the loop); default: ``scan`` when the
         scenario's ``sonar.output`` is ``scan``, else ``markers``.
+    :param params: guidance_node parameter values by name (``deepc_avoidance.params``
+        ``GUIDANCE_NODE``, e.g. ``{'safety_factor': 3.0}``) over the scenario's; None or
+        empty: the scenario's alone.
     :return: the run's time series and result row.
     :raises ValueError: bad arguments (non-positive step or rate, unknown override, bad params).
     """
@@ -254,7 +267,7 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
     sensor = sensor_of(scenario, sensor)
     sp = session_params(scenario, method, rate_hz=rate_hz,
                         guidance_overrides=guidance_overrides,
-                        session_overrides=session_overrides)
+                        session_overrides=session_overrides, params=params)
     session = GuidanceSession(sp)
     sim = SimStepper(scenario, dt_s=dt_s, seed=seed, max_time_s=max_time_s)
     traj = sim.trajectory
