@@ -19,13 +19,16 @@ from deepc_avoidance.evaluation.tables import params_label
 from deepc_avoidance.params import (GUIDANCE_NODE, GUIDANCE_NODE_BY_NAME, Param, session_params,
                                     SessionParams)
 
-_SET_ELSEWHERE = ('method', 'rate_hz', 'vehicle_length', 'cruise_speed', 'max_turn_rate',
-                  'heading_gain', 'goal_tolerance')
-"""Set by ``--method``, the offline loop's rate, the scenario or ``--vehicle-turn-rate``."""
+_SET_ELSEWHERE = ('method', 'vehicle_length', 'cruise_speed', 'max_turn_rate')
+"""Guidance fields set by ``--method``, the scenario's vehicle or ``--vehicle-turn-rate``."""
+
+_OBSTACLE_MODEL = ('obstacle_memory', 'velocity_window', 'max_obstacle_speed')
+"""Session parameters that shape the setpoints through the obstacle list and velocities."""
 
 SWEEP_PARAMETERS: Tuple[str, ...] = tuple(
     p.name for p in GUIDANCE_NODE
-    if p.target and p.name not in _SET_ELSEWHERE and not isinstance(p.default, (str, bool)))
+    if p.target and ((p.target.startswith('guidance.') and p.name not in _SET_ELSEWHERE)
+                     or p.name in _OBSTACLE_MODEL))
 """guidance_node parameters ``--sweep`` accepts, in the node's table order."""
 
 

@@ -184,22 +184,26 @@ def engine_error_row(task: Task, error: BaseException) -> Dict[str, Any]:
     return row
 
 
+SCHEDULER_TIMEOUT_S = 20.0
+"""How long ``dask_client`` tries to reach a scheduler (or start a local one) [s]."""
+
 RowCallback = Callable[[Task, Dict[str, Any]], None]
 """``on_row(task, row)``: called in the calling process as each task's row arrives."""
 
 
 @contextmanager
 def dask_client(workers: int, scheduler: Optional[str] = None,
-                timeout_s: float = 20.0) -> Iterator[Any]:
+                timeout_s: Optional[float] = None) -> Iterator[Any]:
     """
     Yield a Dask distributed ``Client``: of ``scheduler`` (an address such as
     ``tcp://host:8786``), else of a quiet ``LocalCluster`` of ``workers`` single-threaded
     worker processes on 127.0.0.1 (no dashboard), closed on exit.
 
-    :raises OSError: the scheduler cannot be reached within ``timeout_s`` (or the cluster
-        does not start).
+    :raises OSError: the scheduler cannot be reached within ``timeout_s`` (default
+        ``SCHEDULER_TIMEOUT_S``).
     """
     from distributed import Client, LocalCluster
+    timeout_s = SCHEDULER_TIMEOUT_S if timeout_s is None else timeout_s
     if scheduler:
         try:
             client = Client(scheduler, timeout=f'{timeout_s}s')
