@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
+import functools
 import glob
 import logging
 import os
@@ -128,12 +129,18 @@ def _empty_row(scenario: Scenario, method: str) -> Dict[str, Any]:
     return row
 
 
+@functools.lru_cache(maxsize=16)
+def _generated(seed: int, traps: bool) -> Scenario:
+    """The scenario of a seed (~80 ms to generate): kept for the worker's next tasks, which
+    are often the other methods of the same seed (a ``Scenario`` is immutable)."""
+    return (scenario_gen.generate_trap_scenario(seed) if traps
+            else scenario_gen.generate_scenario(seed))
+
+
 def _scenario_of(task: Task) -> Tuple[Scenario, Optional[int]]:
     """Return the scenario of a task (generated for a seed) and its seed (None for files)."""
     if isinstance(task.source, int):
-        seed = task.source
-        return (scenario_gen.generate_trap_scenario(seed) if task.traps
-                else scenario_gen.generate_scenario(seed)), seed
+        return _generated(task.source, bool(task.traps)), task.source
     return task.source, None
 
 

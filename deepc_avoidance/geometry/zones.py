@@ -35,8 +35,9 @@ Pipeline, run when the obstacle set, the current or the parameters change (not e
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import math
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 from deepc_avoidance.geometry import equations as eq
 from deepc_avoidance.geometry.ellipse_fit import min_enclosing_ellipse
@@ -143,10 +144,18 @@ def zone_polygon(zone: SafetyZone, n_vertices: int) -> np.ndarray:
                                        zone.theta_rad, zone.a_m, zone.b_m)
 
 
-def _boundary(zone: SafetyZone, n: int = OVERLAP_SAMPLES) -> np.ndarray:
-    """Return n points on the zone boundary."""
+@functools.lru_cache(maxsize=8)
+def _unit_circle(n: int) -> np.ndarray:
+    """Return n points on the unit circle (read-only; computed once per n)."""
     t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
     circle = np.stack([np.cos(t), np.sin(t)], axis=-1)
+    circle.flags.writeable = False
+    return circle
+
+
+def _boundary(zone: SafetyZone, n: int = OVERLAP_SAMPLES) -> np.ndarray:
+    """Return n points on the zone boundary."""
+    circle = _unit_circle(n)
     return eq.point_from_display_space(circle, np.array([zone.cx_m, zone.cy_m]),
                                        zone.theta_rad, zone.a_m, zone.b_m)
 
@@ -185,12 +194,14 @@ def leaf_keys(zone: SafetyZone) -> Tuple[str, ...]:
 
 
 def overlap_groups(zones: Sequence[SafetyZone], linked: Optional[Dict[str, int]] = None,
-                   hysteresis_m: float = 0.0) -> List[List[int]]:
+                   hysteresis_m: float = 0.0,
+                   overlap: Callable[[SafetyZone, SafetyZone], bool] = zones_overlap
+                   ) -> List[List[int]]:
     """Group zone indices by transitive overlap (union-find); singletons included.
 
     ``linked`` maps single-zone keys to the group they were in before: two zones with leaves in
     the same earlier group also count as overlapping while their gap is below ``hysteresis_m``
-    (both grown by half of it).
+    (both grown by half of it). ``overlap``: the pair test (``zones_overlap``, or a memo of it).
     """
     n = len(zones)
     linked = linked or {}
@@ -217,9 +228,9 @@ def overlap_groups(zones: Sequence[SafetyZone], linked: Optional[Dict[str, int]]
             ri, rj = find(i), find(j)
             if ri == rj:
                 continue
-            if zones_overlap(zones[i], zones[j]) or (
+            if overlap(zones[i], zones[j]) or (
                     hysteresis_m > 0.0 and before[i] & before[j]
-                    and zones_overlap(grow(zones[i], half), grow(zones[j], half))):
+                    and overlap(grow(zones[i], half), grow(zones[j], half))):
                 parent[ri] = rj
     groups: Dict[int, List[int]] = {}
     for i in range(n):
@@ -239,6 +250,23 @@ class ZoneBuilder:
     def __init__(self) -> None:
         self._cache: Dict[Tuple[SafetyZone, ...], SafetyZone] = {}
         self._linked: Dict[str, int] = {}
+        # Pure steps memoised from one build to the next (same inputs, the same result): the
+        # zone of each obstacle (enlarge, deform, shape) and the pairwise overlap tests, so a
+        # rebuild for one moving obstacle does not redo the static ones.
+        self._single: Dict[Tuple[Any, ...], SafetyZone] = {}
+        self._overlaps: Dict[Tuple[SafetyZone, SafetyZone], bool] = {}
+        self._overlaps_now: Dict[Tuple[SafetyZone, SafetyZone], bool] = {}
+
+    def _overlap(self, z1: SafetyZone, z2: SafetyZone) -> bool:
+        """``zones_overlap``, remembered for the zones of the last and the current build."""
+        key = (z1, z2)
+        hit = self._overlaps_now.get(key)
+        if hit is None:
+            hit = self._overlaps.get(key)
+            if hit is None:
+                hit = zones_overlap(z1, z2)
+            self._overlaps_now[key] = hit
+        return hit
 
     def forget(self) -> None:
         """Forget the groups of the last build (merging starts without hysteresis)."""
@@ -251,15 +279,22 @@ class ZoneBuilder:
         flyable = params.method == 'geometric'
         rho_min = params.min_curvature_radius_m
         zones: List[SafetyZone] = []
+        single: Dict[Tuple[Any, ...], SafetyZone] = {}
         for ob in obstacles:
-            z = enlarge(ob, margin)
-            z = deform(z, (ob.vx_mps, ob.vy_mps), current_xy, params.cruise_speed_mps)
-            if flyable:
-                z = shape_flyable(z, rho_min)
+            key = (ob, margin, current_xy, params.cruise_speed_mps, flyable, rho_min)
+            z = single.get(key) or self._single.get(key)
+            if z is None:
+                z = enlarge(ob, margin)
+                z = deform(z, (ob.vx_mps, ob.vy_mps), current_xy, params.cruise_speed_mps)
+                if flyable:
+                    z = shape_flyable(z, rho_min)
+            single[key] = z
             zones.append(z)
+        self._single = single
+        self._overlaps, self._overlaps_now = self._overlaps_now, {}
         cache: Dict[Tuple[SafetyZone, ...], SafetyZone] = {}
         for _ in range(len(zones) + 1):
-            groups = overlap_groups(zones, self._linked, MERGE_HYSTERESIS_M)
+            groups = overlap_groups(zones, self._linked, MERGE_HYSTERESIS_M, self._overlap)
             if all(len(g) == 1 for g in groups):
                 break
             merged: List[SafetyZone] = []

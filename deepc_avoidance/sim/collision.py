@@ -18,6 +18,7 @@ import math
 from typing import Tuple
 
 from deepc_avoidance.types import Obstacle
+import numpy as np
 
 _MAX_BISECTIONS = 200
 
@@ -132,3 +133,84 @@ def obstacle_signed_distance(obstacle: Obstacle, x_m: float, y_m: float) -> floa
     """Signed distance from a world point to the true boundary of an obstacle [m]."""
     return signed_distance(obstacle.a_m, obstacle.b_m, obstacle.x_m, obstacle.y_m,
                            obstacle.yaw_rad, x_m, y_m)
+
+
+def _get_root_many(r0: float, z0: np.ndarray, z1: np.ndarray) -> np.ndarray:
+    """``_get_root`` for many points at once (g > 0 or < 0 each): the same IEEE operations
+    element by element, so the same roots bit for bit."""
+    n0 = r0 * z0
+    g0 = z0 * z0 + z1 * z1 - 1.0
+    s0 = z1 - 1.0
+    s1 = np.array([0.0 if g < 0.0 else math.hypot(n, z) - 1.0
+                   for g, n, z in zip(g0.tolist(), n0.tolist(), z1.tolist())])
+    s = np.zeros_like(z0)
+    active = np.ones(len(z0), bool)
+    for _ in range(_MAX_BISECTIONS):
+        idx = np.flatnonzero(active)
+        if not len(idx):
+            break
+        a0, a1 = s0[idx], s1[idx]
+        mid = 0.5 * (a0 + a1)
+        s[idx] = mid
+        done = (mid == a0) | (mid == a1)
+        ratio0 = n0[idx] / (mid + r0)
+        ratio1 = z1[idx] / (mid + 1.0)
+        g = ratio0 * ratio0 + ratio1 * ratio1 - 1.0
+        up = ~done & (g > 0.0)
+        down = ~done & (g < 0.0)
+        s0[idx[up]] = mid[up]
+        s1[idx[down]] = mid[down]
+        active[idx[~(up | down)]] = False
+    return s
+
+
+def signed_distances(a_m: float, b_m: float, cx_m: np.ndarray, cy_m: np.ndarray,
+                     yaw_rad: float, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
+    """
+    ``signed_distance`` of many points to one ellipse (centres may differ per point: a moving
+    obstacle), vectorised; every element equals ``signed_distance`` of that point exactly.
+    """
+    cx, cy = np.asarray(cx_m, float), np.asarray(cy_m, float)
+    x, y = np.asarray(x_m, float), np.asarray(y_m, float)
+    if a_m == b_m:
+        return np.array([math.hypot(u, v) - a_m
+                         for u, v in zip((x - cx).tolist(), (y - cy).tolist())])
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    dx, dy = x - cx, y - cy
+    lx, ly = c * dx + s * dy, -s * dx + c * dy                       # to_local
+    swap = b_m > a_m                                                 # closest_point_local
+    e0, e1 = (b_m, a_m) if swap else (a_m, b_m)
+    y0, y1 = (ly, lx) if swap else (lx, ly)
+    ay0, ay1 = np.abs(y0), np.abs(y1)
+    qx = np.empty_like(ay0)
+    qy = np.empty_like(ay1)
+    # _closest_first_quadrant, branch by branch
+    both = (ay1 > 0.0) & (ay0 > 0.0)
+    z0 = ay0[both] / e0
+    z1 = ay1[both] / e1
+    g = z0 * z0 + z1 * z1 - 1.0
+    on = g == 0.0
+    r0 = (e0 / e1) ** 2
+    sbar = np.zeros_like(z0)
+    if np.any(~on):
+        sbar[~on] = _get_root_many(r0, z0[~on], z1[~on])
+    bx = np.where(on, ay0[both], r0 * ay0[both] / (sbar + r0))
+    by = np.where(on, ay1[both], ay1[both] / (sbar + 1.0))
+    qx[both], qy[both] = bx, by
+    axis0 = (ay1 > 0.0) & ~(ay0 > 0.0)
+    qx[axis0], qy[axis0] = 0.0, e1
+    flat = ~(ay1 > 0.0)
+    numer0 = e0 * ay0[flat]
+    denom0 = e0 * e0 - e1 * e1
+    near = numer0 < denom0
+    xde0 = numer0 / denom0 if denom0 != 0.0 else np.zeros_like(numer0)
+    fx = np.where(near, e0 * xde0, e0)
+    fy = np.where(near, e1 * np.sqrt(np.maximum(0.0, 1.0 - xde0 * xde0)), 0.0)
+    qx[flat], qy[flat] = fx, fy
+    qx = np.copysign(qx, y0)
+    qy = np.copysign(qy, y1)
+    if swap:
+        qx, qy = qy, qx
+    inside = (lx / a_m) ** 2 + (ly / b_m) ** 2 < 1.0
+    d = np.array([math.hypot(u, v) for u, v in zip((lx - qx).tolist(), (ly - qy).tolist())])
+    return np.where(inside, -d, d)

@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 from typing import Dict, List, Optional, Sequence, Tuple
 
-from deepc_avoidance.sim.collision import signed_distance
+from deepc_avoidance.sim.collision import signed_distances
 from deepc_avoidance.sim.scenario import Scenario
 import numpy as np
 
@@ -61,11 +61,11 @@ def clearance_series(scenario: Scenario, t_s: Sequence[float], x_m: Sequence[flo
         if o.is_circle:
             np.minimum(out, centre_dist - o.a, out=out)
             continue
-        for k in np.nonzero(centre_dist - o.a < out)[0]:
-            d = signed_distance(o.a, o.b, o.x + o.vx * t[k], o.y + o.vy * t[k], o.yaw,
-                                x[k], y[k])
-            if d < out[k]:
-                out[k] = d
+        ks = np.nonzero(centre_dist - o.a < out)[0]
+        if len(ks):
+            d = signed_distances(o.a, o.b, o.x + o.vx * t[ks], o.y + o.vy * t[ks], o.yaw,
+                                 x[ks], y[ks])
+            out[ks] = np.where(d < out[ks], d, out[ks])
     return out
 
 

@@ -164,6 +164,12 @@ class Sonar:
 
     def visible(self, obstacle: ObstacleSpec, x_m: float, y_m: float, yaw_rad: float) -> bool:
         """Tell whether any part of the obstacle is within range and field of view."""
+        # Every boundary point lies within max(a, b) of the centre, so an obstacle whose
+        # centre is farther than range + max(a, b) is out of range whatever the wedge: the
+        # exact root-finding below is skipped (with a margin, the same answer).
+        reach = self.spec.range_m + max(obstacle.a, obstacle.b)
+        if math.hypot(obstacle.x - x_m, obstacle.y - y_m) > reach * (1.0 + 1e-9) + 1e-6:
+            return False
         fov = math.radians(self.spec.fov_deg)
         return nearest_distance_in_fov(obstacle, x_m, y_m, yaw_rad, fov) <= self.spec.range_m
 
