@@ -31,7 +31,7 @@ def _seed_tasks(methods=('geometric',), seeds=SEEDS, max_time_s=MAX_TIME_S):
 
 @pytest.fixture(scope='module')
 def in_process_rows():
-    """The 20-seed rows of the in-process run (Dask's synchronous scheduler)."""
+    """Return the 20-seed rows of the in-process run (Dask's synchronous scheduler)."""
     return [row for row, _ in tasks.run_tasks(_seed_tasks(), 1)]
 
 

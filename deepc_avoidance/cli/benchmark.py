@@ -81,7 +81,7 @@ from deepc_avoidance.cli.common import (count, non_negative_int, OneLineParser, 
 from deepc_avoidance.evaluation.perf import LOOP_SCENARIO, PERF_REPEATS, PERF_STEPS, run_perf
 from deepc_avoidance.evaluation.plots import MAX_PLOTTED_SCENARIOS, write_pareto, write_plots
 from deepc_avoidance.evaluation.rows_file import key_of, RowsFile, RowsFileError
-from deepc_avoidance.evaluation.sweep import parse_sweep, SweepError, SWEEP_PARAMETERS
+from deepc_avoidance.evaluation.sweep import parse_sweep, SWEEP_PARAMETERS, SweepError
 from deepc_avoidance.evaluation.tables import (configuration_cells, configurations,
                                                failure_lines, markdown_table, summarize,
                                                summary_cells, swept, table_cells, text_table)
@@ -265,8 +265,10 @@ def _plan(args: argparse.Namespace, methods: List[str], scenarios: List[Scenario
 
 def _execute(args: argparse.Namespace, tasks: List[Task]
              ) -> Tuple[List[Dict[str, Any]], List[Dict[str, Any]]]:
-    """Run the tasks not yet in ``--rows`` (streaming each row there); return (rows in task
-    order, trajectories)."""
+    """Run the tasks not yet in ``--rows`` (streaming each row there).
+
+    Returns (rows in task order, trajectories of the plotted tasks).
+    """
     rows_file = None
     if args.rows:
         try:
@@ -282,13 +284,12 @@ def _execute(args: argparse.Namespace, tasks: List[Task]
                 done[t.index] = row
             else:
                 todo.append(t)
-        on_row = None
-        if rows_file is not None:
-            def on_row(task: Task, row: Dict[str, Any]) -> None:
-                rows_file.append(task_id(task), row)
+
+        def stream(task: Task, row: Dict[str, Any]) -> None:
+            rows_file.append(task_id(task), row)
         results = run_tasks(todo, args.workers or default_workers(), scheduler=args.scheduler,
                             progress=None if args.no_progress else _campaign_bar(len(done)),
-                            on_row=on_row)
+                            on_row=stream if rows_file is not None else None)
     finally:
         if rows_file is not None:
             rows_file.close()

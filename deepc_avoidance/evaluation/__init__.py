@@ -1,7 +1,10 @@
 """
 The benchmark as a library: tasks and the suite runner, verdicts, tables, perf, the report.
 
-- ``tasks``: ``Task``, ``run_task``, ``run_tasks`` (worker processes), the scenario library;
+- ``tasks``: ``Task``, ``run_task``, ``run_tasks`` (on Dask: in-process, a ``LocalCluster`` or
+  a scheduler), ``task_id``, the scenario library;
+- ``rows_file``: the streamed rows of ``--rows`` and ``--resume``;
+- ``sweep``: the configurations of ``--sweep``;
 - ``verdict``: ``failure_reason`` and ``as_expected`` (shared with ``closed_loop``);
 - ``tables``: text and Markdown tables, the per-method summary, failure lines;
 - ``plots``: the paths and turn-rate pictures per scenario;

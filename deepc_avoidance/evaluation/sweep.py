@@ -94,4 +94,3 @@ def parse_sweep(specs: Sequence[str], methods: Sequence[str] = ('geometric',)
             if problems:
                 raise SweepError(f'--sweep {params_label(config)} ({method}): {problems[0]}')
     return configs
-

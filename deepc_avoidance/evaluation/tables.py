@@ -76,8 +76,9 @@ def swept(rows: Iterable[Dict[str, Any]]) -> bool:
 
 def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
     """
-    Return one summary per method (per configuration and method when rows carry ``params``:
-    field ``config``, the ``params_label``) over all scenarios.
+    Return one summary per method (per configuration and method for a sweep) over all scenarios.
+
+    With rows that carry ``params`` each summary has ``config``, the ``params_label``.
 
     Fields: method, runs, reached, collisions, failures, unexpected (runs whose result
     contradicts the scenario's ``expect``), errors, near_misses (sum),

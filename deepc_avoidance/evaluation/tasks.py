@@ -131,8 +131,11 @@ def _empty_row(scenario: Scenario, method: str) -> Dict[str, Any]:
 
 @functools.lru_cache(maxsize=16)
 def _generated(seed: int, traps: bool) -> Scenario:
-    """The scenario of a seed (~80 ms to generate): kept for the worker's next tasks, which
-    are often the other methods of the same seed (a ``Scenario`` is immutable)."""
+    """Return the scenario of a seed, kept for the worker's next tasks.
+
+    Generating one takes ~80 ms, and the next tasks are often the other methods of the same
+    seed (a ``Scenario`` is immutable).
+    """
     return (scenario_gen.generate_trap_scenario(seed) if traps
             else scenario_gen.generate_scenario(seed))
 
@@ -202,9 +205,11 @@ RowCallback = Callable[[Task, Dict[str, Any]], None]
 def dask_client(workers: int, scheduler: Optional[str] = None,
                 timeout_s: Optional[float] = None) -> Iterator[Any]:
     """
-    Yield a Dask distributed ``Client``: of ``scheduler`` (an address such as
-    ``tcp://host:8786``), else of a quiet ``LocalCluster`` of ``workers`` single-threaded
-    worker processes on 127.0.0.1 (no dashboard), closed on exit.
+    Yield a Dask distributed ``Client``, closed on exit.
+
+    The client of ``scheduler`` (an address such as ``tcp://host:8786``), else of a quiet
+    ``LocalCluster`` of ``workers`` single-threaded worker processes on 127.0.0.1 (no
+    dashboard).
 
     :raises OSError: the scheduler cannot be reached within ``timeout_s`` (default
         ``SCHEDULER_TIMEOUT_S``).
@@ -302,8 +307,9 @@ def suite_tasks(sources: Sequence[Union[Scenario, int]], methods: Sequence[str],
                 turn_rate_radps: Optional[float] = None, max_time_s: Optional[float] = None,
                 plotted: int = 0, traps: bool = False, sensor: Optional[str] = None,
                 configurations: Sequence[Dict[str, Any]] = ({},)) -> List[Task]:
-    """Return the tasks of every (source, configuration, method); the first ``plotted``
-    sources keep their paths.
+    """Return the tasks of every (source, configuration, method).
+
+    The first ``plotted`` sources keep their paths.
 
     ``traps``: the seeds among the sources draw dead ends instead of ordinary scenarios.
     ``configurations``: guidance_node parameter overrides (by name) to run each pair with.

@@ -136,8 +136,10 @@ def obstacle_signed_distance(obstacle: Obstacle, x_m: float, y_m: float) -> floa
 
 
 def _get_root_many(r0: float, z0: np.ndarray, z1: np.ndarray) -> np.ndarray:
-    """``_get_root`` for many points at once (g > 0 or < 0 each): the same IEEE operations
-    element by element, so the same roots bit for bit."""
+    """Return ``_get_root`` of many points at once (g > 0 or < 0 each).
+
+    The same IEEE operations element by element, so the same roots bit for bit.
+    """
     n0 = r0 * z0
     g0 = z0 * z0 + z1 * z1 - 1.0
     s0 = z1 - 1.0
@@ -167,8 +169,10 @@ def _get_root_many(r0: float, z0: np.ndarray, z1: np.ndarray) -> np.ndarray:
 def signed_distances(a_m: float, b_m: float, cx_m: np.ndarray, cy_m: np.ndarray,
                      yaw_rad: float, x_m: np.ndarray, y_m: np.ndarray) -> np.ndarray:
     """
-    ``signed_distance`` of many points to one ellipse (centres may differ per point: a moving
-    obstacle), vectorised; every element equals ``signed_distance`` of that point exactly.
+    Return ``signed_distance`` of many points to one ellipse, vectorised.
+
+    The centres may differ per point (a moving obstacle); every element equals
+    ``signed_distance`` of that point exactly.
     """
     cx, cy = np.asarray(cx_m, float), np.asarray(cy_m, float)
     x, y = np.asarray(x_m, float), np.asarray(y_m, float)
