@@ -73,6 +73,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import textwrap
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from deepc_avoidance.atomic import write_atomic, write_json_atomic
@@ -132,8 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
         'package installed there); else a LocalCluster of --workers processes; --workers 1:\n'
         "in this process (Dask's synchronous scheduler). Rows are identical whatever runs them.\n"
         'Campaigns: --rows FILE.jsonl streams each finished row; after a kill, the same command\n'
-        'with --resume runs only what is missing. --sweep NAME=V1,V2 (repeatable) over: '
-        f'{", ".join(SWEEP_PARAMETERS)}.\n'
+        'with --resume runs only what is missing. --sweep NAME=V1,V2 (repeatable) over:\n'
+        + textwrap.fill(', '.join(SWEEP_PARAMETERS) + '.', 92) + '\n'
         'Exit: 0 all runs completed (failures are results), 1 a run raised an error, '
         '2 bad arguments.'))
     p.add_argument('--scenario', nargs='+', action='extend', metavar='FILE', default=[],
@@ -169,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='worker processes of the local Dask cluster (default: the cores, '
                         f'{default_workers()} here); 1: in this process')
     p.add_argument('--scheduler', metavar='ADDRESS',
-                   help='address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786): run '
+                   help='address of a running Dask scheduler (e.g. tcp://HOST:8786): run '
                         'the tasks on its workers instead of a local cluster')
     p.add_argument('--rows', metavar='FILE.jsonl',
                    help='append each finished row to this JSON Lines file as it arrives')

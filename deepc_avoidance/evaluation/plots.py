@@ -72,11 +72,16 @@ def write_pareto(path: str, entries: Sequence[Dict[str, Any]]) -> str:
                             edgecolors=['black' if e['pareto'] else 'none' for e in shown],
                             linewidths=1.5, zorder=3)
         fig.colorbar(points, ax=ax, label='min clearance [m]')
+        labels: Dict[Tuple[float, float], List[str]] = {}     # equal points share a label
         for e in shown:
             if e['pareto'] or len(shown) <= 12:
                 text = e['config'] + (f' [{e["method"]}]' if len(methods) > 1 else '')
-                ax.annotate(text, (e['path_ratio'], e['peak_turn_rate']), fontsize=7,
-                            xytext=(4, 4), textcoords='offset points')
+                labels.setdefault((e['path_ratio'], e['peak_turn_rate']), []).append(text)
+        for xy, texts in labels.items():
+            more = f'\n(+{len(texts) - 3} more)' if len(texts) > 3 else ''
+            ax.annotate('\n'.join(texts[:3]) + more, xy, fontsize=7, xytext=(4, 4),
+                        textcoords='offset points', clip_on=True)
+        ax.margins(x=0.25, y=0.15)
     else:
         ax.text(0.5, 0.5, 'no configuration solved a scenario', ha='center',
                 transform=ax.transAxes)
