@@ -10,6 +10,9 @@
 # Environment: ROS_DOMAIN_ID (default 57), RTF (real-time factor, default 5), BIN (directory
 # of the installed executables, default install/deepc_avoidance/lib/deepc_avoidance), ONLY
 # (record only the bags named in it, e.g. ONLY=crossing_mover).
+# A scenario whose sonar.output is scan (scan_crossing_mover) runs closed_loop --sensor scan:
+# sim_vehicle publishes raw LaserScans, sonar_obstacles turns them into the obstacle list the
+# guidance consumes, and the bag holds sonar/scan too.
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
@@ -23,6 +26,7 @@ BAGS=(
   "crossing_mover       config/scenarios/crossing_mover.yaml       geometric"
   "strong_cross_current config/scenarios/strong_cross_current.yaml geometric"
   "two_overlapping      config/scenarios/two_overlapping.yaml      geometric"
+  "scan_crossing_mover  config/scenarios/scan_crossing_mover.yaml  geometric"
 )
 if [ -n "${ONLY:-}" ]; then
   kept=()

@@ -227,3 +227,37 @@ def test_a_round_track_refits_the_centre_at_its_radius():
         assert det.shape.a_m == shape.a_m                      # the extent is kept
     assert np.std(fixed) < 0.5 * np.std(free)
     assert abs(np.mean(fixed) - 60.0) < 0.1
+
+
+def test_a_report_that_changed_always_has_a_newer_stamp():
+    # A mover at 1 m/s along y, then a hit that gives no position (an ellipse cut by the fan's
+    # edge): the track still changed (trimmed fit, hit time), so its report is stamped with
+    # that hit and placed there with the fitted velocity. The guidance's memory replaces a
+    # sample of the same stamp, and a replay orders the lists by stamp: a list that changed
+    # under an old stamp would be taken as known before it was sent.
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    for k in range(40):
+        tracker.update([det(50.0, 0.5 * k, 0.5 * k)], EVERYWHERE, 0.5 * k)
+    before = tracker.reports()[0]
+    assert before.stamp_s == pytest.approx(19.5) and before.vy_mps == pytest.approx(1.0, abs=0.02)
+    cut = Detection(Shape(50.0, 12.0, 6.0, 2.0, 0.3, 'ellipse', 10), 20.0, cut=True)
+    tracker.update([cut], EVERYWHERE, 20.0)
+    after = tracker.reports()[0]
+    assert after.stamp_s == pytest.approx(20.0)
+    assert after.y_m == pytest.approx(before.y_m + 0.5 * before.vy_mps, abs=1e-9)
+    assert after.x_m == pytest.approx(50.0, abs=1e-6)
+    # out of view (no hit): re-sent unchanged, stamp unchanged
+    tracker.update([], None, 20.5)
+    assert tracker.reports() == [after]
+
+
+def test_a_delete_is_stamped_with_the_time_the_track_was_dropped():
+    perception = SonarPerception(PerceptionParams(mount=Mount(), confirm_hits=2,
+                                                  confirm_window=3))
+    for k in range(4):
+        perception.tracker.update([det(50.0, 0.0, 0.5 * k)], EVERYWHERE, 0.5 * k)
+    assert [u.action for u in perception.marker_updates()] == ['add']
+    for k in range(4, 7):
+        perception.tracker.update([], EVERYWHERE, 0.5 * k)
+    (delete,) = perception.marker_updates()
+    assert delete.action == 'delete' and delete.stamp_s == pytest.approx(3.0)

@@ -2,6 +2,7 @@
 
 import math
 
+from deepc_avoidance import bag as B
 from deepc_avoidance import replay as R
 from deepc_avoidance.cli import replay as C
 from deepc_avoidance.types import wrap_angle
@@ -54,6 +55,33 @@ def test_shipped_bag_replays_within_tolerance_with_compare(bag, capsys):
     rc, out, err = run_cli(capsys, *argv)
     assert rc == C.EXIT_OK, out + err
     assert 'compare PASSED' in out
+
+
+@pytest.mark.parametrize('bag', shipped_bags(), ids=lambda p: p.name)
+def test_shipped_bag_reproduces_every_recorded_setpoint(bag):
+    # every recorded guidance tick is replayed on its own odometry sample (none skipped, none
+    # missing) and gives the recorded setpoint to within 1e-6 rad, rad/s on every channel
+    params = R.session_params(R.parameters_from_yaml(str(bag.parent / f'{bag.name}.params.yaml')))
+    with B.BagReader(bag) as reader:
+        result = R.compare(reader, params)
+    assert result.recorded > 1000
+    assert result.matched == result.recorded, result.describe()
+    assert not result.unmatched and not result.before_inputs and not result.missing
+    assert set(result.worst) == {'course', 'turn_rate', 'gradient', 'cmd_vel'}
+    for name, worst in result.worst.items():
+        assert worst.count == result.recorded and worst.value <= 1e-6, (name, worst)
+
+
+def test_a_shipped_bag_was_recorded_with_raw_scans():
+    # closed_loop --sensor scan: the raw sonar/scan is in the bag and the obstacle list the
+    # guidance consumed is the tracks of sonar_obstacles (ns 'sonar'), which the replay feeds
+    scanned = [bag for bag in shipped_bags()
+               if '/sonar/scan' in (bag / 'metadata.yaml').read_text(encoding='utf-8')]
+    assert [bag.name for bag in scanned] == ['scan_crossing_mover']
+    with B.BagReader(scanned[0]) as reader:
+        namespaces = {m.ns for message in reader.messages(['obstacles'])
+                      for m in message.msg.markers}
+    assert namespaces == {'sonar'}
 
 
 @pytest.mark.parametrize('bag', shipped_bags()[:1], ids=lambda p: p.name)

@@ -1,8 +1,11 @@
 """Tests of deepc_avoidance.replay.compare: node-like recordings pass, perturbed ones fail."""
 
+from types import SimpleNamespace as NS
+
 from deepc_avoidance import bag as B
 from deepc_avoidance import replay as R
 from deepc_avoidance.cli import replay as C
+from deepc_avoidance.replay.inputs import stamp_of
 from deepc_avoidance.session import SessionParams
 from deepc_avoidance.types import GuidanceParams
 from replay_helpers import node_like_recording, params_file, run_cli, straight_run, write_bag
@@ -57,3 +60,19 @@ def test_compare_without_recorded_outputs_is_an_error(tmp_path, capsys):
     rc, out, err = run_cli(capsys, bag, '--compare')
     assert rc == C.EXIT_ERROR and 'no recorded guidance/gradient' in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_an_obstacle_list_is_placed_at_its_newest_marker():
+    # sonar_obstacles re-sends a track out of view with the stamp of its latest hit (40 s)
+    # next to this scan's track (100 s): the list is news of 100 s, not of 40 s
+    def marker(sec):
+        return NS(header=NS(stamp=NS(sec=sec, nanosec=0)))
+
+    def message(*secs):
+        return B.BagMessage('obstacles', '/obstacles', 'visualization_msgs/msg/MarkerArray',
+                            123, b'', NS(markers=[marker(s) for s in secs]))
+
+    assert stamp_of(message(40, 100)) == 100 * 10**9
+    assert stamp_of(message(100, 40)) == 100 * 10**9
+    assert stamp_of(message()) == 123           # no marker: its log time
+    assert stamp_of(message(0)) == 123          # unstamped: its log time

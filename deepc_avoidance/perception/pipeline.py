@@ -356,14 +356,16 @@ class SonarPerception:
         Return this cycle's obstacle list as marker updates (world frame, ns ``sonar``).
 
         Every confirmed track is an ADD (stamped with its latest hit, lifetime 0); every
-        published track dropped since the last call is a DELETE.
+        published track dropped since the last call is a DELETE (stamped with the time it was
+        dropped at: the scan that missed it, or the expiry).
         """
         frame = 'world'
         out = []
+        dropped_s = self.tracker.pruned_s or 0.0
         for tid in self.tracker.take_deleted():
             if tid in self._published_ids:
                 self._published_ids.discard(tid)
-                out.append(MarkerUpdate(f'{SONAR_NS}/{tid}', 'delete', 0.0, frame))
+                out.append(MarkerUpdate(f'{SONAR_NS}/{tid}', 'delete', dropped_s, frame))
         for r in self.confirmed():
             self._published_ids.add(r.track_id)
             out.append(MarkerUpdate(f'{SONAR_NS}/{r.track_id}', 'add', r.stamp_s, frame,

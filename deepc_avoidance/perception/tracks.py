@@ -137,7 +137,7 @@ class Track:
 
 @dataclass(frozen=True)
 class TrackReport:
-    """A track as published: world frame, position at the latest hit ``stamp_s``."""
+    """A track as published: world frame, position at its latest hit ``stamp_s``."""
 
     track_id: int
     stamp_s: float
@@ -177,6 +177,7 @@ class SonarTracker:
         self.tracks: Dict[int, Track] = {}
         self._next_id = 1
         self._deleted: List[int] = []
+        self.pruned_s: Optional[float] = None   # latest time tracks were dropped at [s]
         self.counters: Dict[str, int] = {'confirmed': 0, 'dropped': 0, 'velocity_jump': 0,
                                          'created': 0}
 
@@ -328,6 +329,7 @@ class SonarTracker:
             self.counters['confirmed'] += 1
 
     def _prune(self, now_s: float) -> None:
+        self.pruned_s = now_s if self.pruned_s is None else max(self.pruned_s, now_s)
         drop = []
         for tid, tr in self.tracks.items():
             age = now_s - tr.last_hit_s
@@ -358,9 +360,25 @@ class SonarTracker:
 
     def reports(self, *, confirmed: bool = True) -> List[TrackReport]:
         """Return the confirmed (or the tentative) tracks, by id."""
-        return [TrackReport(t.track_id, t.history[-1][0], t.x_m, t.y_m, t.a_m, t.b_m,
-                            t.yaw_rad, t.vx_mps, t.vy_mps, t.confirmed)
-                for tid, t in sorted(self.tracks.items()) if t.confirmed == confirmed]
+        return [self._report(t) for tid, t in sorted(self.tracks.items())
+                if t.confirmed == confirmed]
+
+    @staticmethod
+    def _report(t: Track) -> TrackReport:
+        """
+        Return a track as published: stamped with its latest hit, placed at that time.
+
+        A hit that gives no position (a view cut by the fan's edge) still changes the track
+        (its extent, the trimmed fit): the report is then stamped with that hit too, the fitted
+        position moved on with the fitted velocity. So a report that differs from the previous
+        one always has a newer stamp (the guidance's obstacle memory replaces a sample of the
+        same stamp, and a replay orders the lists by stamp), and the stamp never advances
+        without a hit (a track out of view is re-sent as it was).
+        """
+        dt = max(0.0, t.last_hit_s - t.history[-1][0])
+        return TrackReport(t.track_id, max(t.last_hit_s, t.history[-1][0]),
+                           t.x_m + t.vx_mps * dt, t.y_m + t.vy_mps * dt, t.a_m, t.b_m,
+                           t.yaw_rad, t.vx_mps, t.vy_mps, t.confirmed)
 
     def clear(self, *, report_deleted: bool = False) -> None:
         """
@@ -371,4 +389,5 @@ class SonarTracker:
         """
         dropped = sorted(t for t, tr in self.tracks.items() if tr.confirmed)
         self.tracks.clear()
+        self.pruned_s = None      # a time jump: the next drop time is on the new clock
         self._deleted = self._deleted + dropped if report_deleted else []

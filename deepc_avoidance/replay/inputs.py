@@ -26,11 +26,17 @@ def clearance(obstacles: Sequence[Obstacle], x_m: float, y_m: float) -> Optional
 
 
 def stamp_of(message: BagMessage) -> int:
-    """Return the stamp of an input [ns] (first marker's for obstacles; log time if unstamped)."""
+    """
+    Return the stamp of an input [ns] (log time if unstamped).
+
+    An obstacle list's stamp is its newest marker's: a tracker (``sonar_obstacles``) re-sends
+    the tracks out of view with the stamps of their latest hits next to those of this scan,
+    so the first marker's stamp may be a minute old while the list holds this scan's news.
+    """
     msg = message.msg
     try:
         if message.role == 'obstacles':
-            stamp = stamp_ns(msg.markers[0].header.stamp) if len(msg.markers) else 0
+            stamp = max((stamp_ns(m.header.stamp) for m in msg.markers), default=0)
         else:
             stamp = stamp_ns(msg.header.stamp)
     except (AttributeError, TypeError, ValueError):
