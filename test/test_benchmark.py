@@ -146,12 +146,18 @@ def test_bad_scenario_file_names_the_key(tmp_path, capsys):
 def test_perf_rows(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(perf, 'PERF_OBSTACLES', (1, 10))
     monkeypatch.setattr(perf, 'PERF_STEPS', 50)
+    monkeypatch.setattr(perf, 'EXTRACTION_SCANS', 20)
     path = tmp_path / 'perf.json'
     code, out, _ = _run(['--perf', '--method', 'geometric', '--scenario', FILES[0],
                          '--json', str(path)], capsys)
     assert code == 0
     rows = json.loads(path.read_text())
-    assert [r['obstacles'] for r in rows] == [1, 10]
+    assert [(r['kind'], r['obstacles']) for r in rows] == [
+        ('guidance_step', 1), ('guidance_step', 10), ('sonar_extraction', 20)]
+    extraction = rows.pop()
+    assert extraction['beams'] == 256 and extraction['scans'] == 20
+    assert 0.0 < extraction['mean_us'] <= extraction['core_mean_us']
+    assert 'extraction mean [us]' in out and 'sonar_obstacles core' in out
     for r in rows:
         for key in perf.PERF_FIELDS:
             assert isinstance(r[key], (int, float)) and r[key] > 0

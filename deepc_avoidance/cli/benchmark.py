@@ -43,7 +43,10 @@ list is rebuilt each step as the tracker does, the zones stay cached because not
 cold zone build, merging included, is timed once as ``build_ms``). Then the offline loop is run
 on the paper-like scenario (``paper_course``) and its simulated seconds per wall second are
 printed. ``--json`` then writes the perf rows ``{obstacles, mean_step_us, p99_step_us}`` plus
-``method``, ``steps``, ``build_ms``, ``timed`` and ``loop_sim_s_per_wall_s``.
+``kind`` (``guidance_step``), ``method``, ``steps``, ``build_ms``, ``timed`` and
+``loop_sim_s_per_wall_s``, followed by one row of ``kind`` ``sonar_extraction``: the
+sonar_obstacles core per 256-beam scan with 20 obstacles in view (``mean_us``, ``p99_us``,
+``mean_cpu_us``, ``core_mean_us``, ``core_p99_us``; ``evaluation/perf.py``), also printed.
 
 Exit status: 0 when every run completed (failed runs are results, listed with their reason),
 1 when a run raised an error (rows still written), 2 for bad arguments or unreadable scenarios.
@@ -59,7 +62,8 @@ from typing import Any, List, Optional, Sequence
 from deepc_avoidance.atomic import write_atomic, write_json_atomic
 from deepc_avoidance.cli.common import (count, non_negative_int, OneLineParser, os_error_text,
                                         positive_float, progress_bar, run_command)
-from deepc_avoidance.evaluation.perf import LOOP_SCENARIO, PERF_REPEATS, PERF_STEPS, run_perf
+from deepc_avoidance.evaluation.perf import (extraction_table, guidance_rows, LOOP_SCENARIO,
+                                             PERF_REPEATS, PERF_STEPS, run_perf)
 from deepc_avoidance.evaluation.plots import MAX_PLOTTED_SCENARIOS, write_plots
 from deepc_avoidance.evaluation.tables import (failure_lines, markdown_table, summarize,
                                                summary_cells, table_cells, text_table)
@@ -165,7 +169,7 @@ def _perf(args: argparse.Namespace, methods: List[str], scenarios: List[Scenario
     cells = [[r['method'], str(r['obstacles']), f'{r["mean_step_us"]:.0f}',
               f'{r["p99_step_us"]:.0f}', f'{r["build_ms"]:.1f}',
               f'{r["zones"]} ({r["merged_zones"]})', f'{100 * r["inside_zone_share"]:.0f} %']
-             for r in rows]
+             for r in guidance_rows(rows)]
     print(f'guidance step (timed: Guidance.set_world + Guidance.step, {PERF_STEPS} steps, '
           f'best of {PERF_REPEATS} flights, static random obstacles)')
     print(text_table(header, cells))
@@ -177,12 +181,16 @@ def _perf(args: argparse.Namespace, methods: List[str], scenarios: List[Scenario
     if loops:
         print('\noffline loop (run_offline: sonar + session + vehicle, dt 0.05 s, 10 Hz)')
         print(text_table(loop_header, loop_cells))
+    ex_header, ex_cells = extraction_table(rows)
+    print('\nsonar_obstacles core per raw scan (still obstacles, 2 clutter returns per scan)')
+    print(text_table(ex_header, ex_cells))
     if args.json:
         write_json_atomic(args.json, rows)
     if args.markdown:
         text = markdown_table(header, cells)
         if loops:
             text += '\n\n' + markdown_table(loop_header, loop_cells)
+        text += '\n\n' + markdown_table(ex_header, ex_cells)
         write_text(args.markdown, text + '\n')
     return 0
 

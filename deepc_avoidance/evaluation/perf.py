@@ -8,6 +8,12 @@ guidance's course (dt 0.1 s, ``PERF_STEPS`` steps) and every ``Guidance.set_worl
 the zones stay cached because nothing moved; the cold zone build, merging included, is timed
 once as ``build_ms``). The offline loop is run on the paper-like scenario and its simulated
 seconds per wall second measured.
+
+One more row (``kind`` ``sonar_extraction``; the guidance rows have ``kind`` ``guidance_step``)
+times the ``sonar_obstacles`` core (``perception.pipeline.SonarPerception``) on simulated
+256-beam scans with 20 obstacles in view: the extraction (returns -> world points -> clusters
+-> shapes, the ``extraction`` of the node's diagnostics; target <= 1 ms mean) and the whole
+scan (extraction + association and tracks).
 """
 
 from __future__ import annotations
@@ -17,14 +23,40 @@ import time
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 from deepc_avoidance.guidance import Guidance
+from deepc_avoidance.perception.pipeline import (PerceptionParams, scan_from_fields,
+                                                 SonarPerception)
+from deepc_avoidance.perception.returns import Mount
 from deepc_avoidance.progress import bar, ProgressFactory
+from deepc_avoidance.sim.beams import BeamSonar
 from deepc_avoidance.sim.runner import guidance_params, run_offline
-from deepc_avoidance.sim.scenario import parse_scenario, Scenario
+from deepc_avoidance.sim.scenario import (ObstacleSpec, parse_scenario, Scenario, SonarMount,
+                                          SonarSpec)
 from deepc_avoidance.types import Obstacle, VehicleState
 import numpy as np
 
 PERF_FIELDS = ('obstacles', 'mean_step_us', 'p99_step_us')
-"""Fields every ``--perf`` row has (INTERFACE.md)."""
+"""Fields every ``--perf`` guidance row has (INTERFACE.md)."""
+
+GUIDANCE_KIND = 'guidance_step'
+"""``kind`` of the ``--perf`` rows of the contract (one guidance step)."""
+
+EXTRACTION_KIND = 'sonar_extraction'
+"""``kind`` of the ``--perf`` row of the sonar_obstacles core (one raw scan)."""
+
+EXTRACTION_BEAMS = 256
+"""Beams per scan of the extraction row."""
+
+EXTRACTION_OBSTACLES = 20
+"""Obstacles in view in the extraction row."""
+
+EXTRACTION_SCANS = 200
+"""Timed scans per repeat of the extraction row (2 Hz: 100 s of sonar)."""
+
+EXTRACTION_WARMUP = 5
+"""Scans before the timing starts (numpy and scipy warm, tracks confirmed)."""
+
+EXTRACTION_TARGET_US = 1000.0
+"""Target of the mean extraction cost per scan [us] (issue 17)."""
 
 PERF_OBSTACLES = (1, 10, 100, 1000)
 """Obstacle counts of ``--perf``."""
@@ -129,11 +161,109 @@ def perf_row(count: int, method: str, *, steps: int = PERF_STEPS, seed: int = 0,
         if best is None or float(np.mean(times)) < float(np.mean(best)):
             best = times
     us = best * 1e6
-    return {'obstacles': count, 'mean_step_us': float(np.mean(us)),
+    return {'kind': GUIDANCE_KIND, 'obstacles': count, 'mean_step_us': float(np.mean(us)),
             'p99_step_us': float(np.percentile(us, 99)), 'method': method, 'steps': steps,
             'repeats': max(1, repeats), 'build_ms': build_ms, 'zones': len(g.zones),
             'merged_zones': sum(1 for z in g.zones if z.merged),
             'inside_zone_share': inside / steps, 'timed': 'Guidance.set_world+Guidance.step'}
+
+
+def guidance_rows(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
+    """Return the guidance-step rows of ``--perf`` rows (a row without ``kind`` is one)."""
+    return [r for r in rows if r.get('kind', GUIDANCE_KIND) == GUIDANCE_KIND]
+
+
+def extraction_obstacles(count: int = EXTRACTION_OBSTACLES, seed: int = 0
+                         ) -> List[ObstacleSpec]:
+    """
+    Return ``count`` still obstacles spread over the sonar's fan (120 deg, 150 m).
+
+    Bearings evenly from -0.95 to 0.95 rad (a few beams between two neighbours), ranges
+    40-140 m, ellipses of semi-axes 2-4 m: every one in view and apart from its neighbours.
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(count):
+        bearing = -0.95 + 1.9 * i / max(1, count - 1)
+        r = 40.0 + 100.0 * rng.random()
+        out.append(ObstacleSpec(i + 1, r * math.cos(bearing), r * math.sin(bearing),
+                                2.0 + 2.0 * rng.random(), 2.0 + 2.0 * rng.random()))
+    return out
+
+
+def extraction_row(*, scans: int = EXTRACTION_SCANS, repeats: int = PERF_REPEATS,
+                   beams: int = EXTRACTION_BEAMS, obstacles: int = EXTRACTION_OBSTACLES,
+                   seed: int = 1) -> Dict[str, Any]:
+    """
+    Time the ``sonar_obstacles`` core per raw scan (``kind`` ``sonar_extraction``).
+
+    The scenario sonar (``beams`` beams over 120 deg, 150 m, 0.2 m range noise, 2 % lost
+    beams, 2 clutter returns per scan, 2 Hz) on a still vehicle at the origin looks at
+    ``obstacles`` still obstacles (:func:`extraction_obstacles`); the beam casting is not timed.
+    Per scan: ``mean_us`` / ``p99_us`` of the extraction (returns -> world points -> clusters
+    -> shapes, what the node's diagnostics call ``extraction``) on ``time.perf_counter``,
+    ``mean_cpu_us`` of it on ``time.process_time`` (less sensitive to the other processes of a
+    shared machine), ``core_mean_us`` / ``core_p99_us`` of the whole ``process_scan``
+    (extraction + association, confirmation, velocity). The first ``EXTRACTION_WARMUP`` scans
+    are not counted; the repeat with the lowest mean extraction is reported.
+    """
+    spec = SonarSpec(beams=beams, mount=SonarMount(0.0, 0.0, 0.0))
+    world = extraction_obstacles(obstacles)
+    best: Optional[Dict[str, Any]] = None
+    for _ in range(max(1, repeats)):
+        sonar = BeamSonar(spec, seed=seed)
+        wall = SonarPerception(PerceptionParams(mount=Mount(0.0, 0.0, 0.0),
+                                                max_range_m=spec.range_m))
+        cpu = SonarPerception(wall.params, clock=time.process_time)
+        extraction, core, extraction_cpu = [], [], []
+        returns = 0
+        t = 0.0
+        for k in range(EXTRACTION_WARMUP + scans):
+            for p in (wall, cpu):
+                p.poses.push(t - 0.05, 0.0, 0.0, 0.0)
+                p.poses.push(t, 0.0, 0.0, 0.0)
+            fields = sonar.ping(t, lambda _t: world, lambda _t: (0.0, 0.0, 0.0))
+            for f in fields:
+                scan = scan_from_fields(f)
+                t0 = time.perf_counter()
+                result = wall.process_scan(scan)
+                elapsed = time.perf_counter() - t0
+                cpu_result = cpu.process_scan(scan)
+                if k >= EXTRACTION_WARMUP and result is not None and cpu_result is not None:
+                    extraction.append(result.extraction_us)
+                    core.append(elapsed * 1e6)
+                    extraction_cpu.append(cpu_result.extraction_us)
+                    returns += len(result.returns.xy) if result.returns is not None else 0
+            t = round(t + 1.0 / spec.rate_hz, 9)
+        if not extraction:
+            raise RuntimeError('the extraction row timed no scan')
+        row = {'kind': EXTRACTION_KIND, 'obstacles': obstacles, 'beams': beams,
+               'scans': len(extraction), 'repeats': max(1, repeats),
+               'mean_us': float(np.mean(extraction)),
+               'p99_us': float(np.percentile(extraction, 99)),
+               'mean_cpu_us': float(np.mean(extraction_cpu)),
+               'core_mean_us': float(np.mean(core)),
+               'core_p99_us': float(np.percentile(core, 99)),
+               'returns_per_scan': returns / len(extraction),
+               'confirmed_tracks': len(wall.confirmed()),
+               'target_mean_us': EXTRACTION_TARGET_US,
+               'timed': 'SonarPerception.process_scan (extraction: returns -> shapes)'}
+        if best is None or row['mean_us'] < best['mean_us']:
+            best = row
+    return best
+
+
+def extraction_table(rows: Sequence[Dict[str, Any]]) -> Tuple[List[str], List[List[str]]]:
+    """Return (header, cells) of the extraction rows among ``--perf`` rows, for printing."""
+    header = ['beams', 'obstacles in view', 'extraction mean [us]', 'p99 [us]',
+              'mean CPU [us]', 'whole scan mean [us]', 'p99 [us]', 'tracks', 'target']
+    cells = [[str(r['beams']), str(r['obstacles']), f'{r["mean_us"]:.0f}',
+              f'{r["p99_us"]:.0f}', f'{r["mean_cpu_us"]:.0f}', f'{r["core_mean_us"]:.0f}',
+              f'{r["core_p99_us"]:.0f}', str(r['confirmed_tracks']),
+              f'mean <= {r["target_mean_us"]:.0f}: '
+              f'{"met" if r["mean_us"] <= r["target_mean_us"] else "NOT met"}']
+             for r in rows if r.get('kind') == EXTRACTION_KIND]
+    return header, cells
 
 
 def _perf_scenario() -> Scenario:
@@ -161,10 +291,15 @@ def loop_speed(scenario: Scenario, method: str, repeats: int = PERF_REPEATS
 def run_perf(methods: Sequence[str], loop_scenario: Optional[Scenario], *,
              progress: Optional[ProgressFactory] = None
              ) -> Tuple[List[Dict[str, Any]], List[Dict[str, Any]]]:
-    """Return (perf rows, offline-loop rows), sequentially in this process (clean timings)."""
+    """
+    Return (perf rows, offline-loop rows), sequentially in this process (clean timings).
+
+    The perf rows are the guidance rows (``kind`` ``guidance_step``, per method and obstacle
+    count) followed by one ``sonar_extraction`` row (:func:`extraction_row`).
+    """
     rows = []
     loops = []
-    total = len(methods) * (len(PERF_OBSTACLES) + (1 if loop_scenario else 0))
+    total = len(methods) * (len(PERF_OBSTACLES) + (1 if loop_scenario else 0)) + 1
     shown = bar(progress, total, 'perf')
     try:
         for m in methods:
@@ -178,6 +313,8 @@ def run_perf(methods: Sequence[str], loop_scenario: Optional[Scenario], *,
                 row['loop_sim_s_per_wall_s'] = loop['sim_s_per_wall_s'] if loop else None
                 rows.append(row)
                 shown.update(1)
+        rows.append(extraction_row(scans=EXTRACTION_SCANS))
+        shown.update(1)
     finally:
         shown.close()
     return rows, loops

@@ -11,8 +11,8 @@ import json
 import os
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-from deepc_avoidance.evaluation.perf import (LOOP_SCENARIO, PERF_REPEATS, PERF_SPACING_M,
-                                             PERF_STEPS)
+from deepc_avoidance.evaluation.perf import (extraction_table, guidance_rows, LOOP_SCENARIO,
+                                             PERF_REPEATS, PERF_SPACING_M, PERF_STEPS)
 from deepc_avoidance.evaluation.tables import (failure_lines, fmt, markdown_table,
                                                summarize, summary_cells, table_cells)
 from deepc_avoidance.types import BENCHMARK_METHODS
@@ -134,7 +134,9 @@ def montecarlo_section(rows: Sequence[Dict[str, Any]], max_listed: int = 40) -> 
 
 
 def perf_section(rows: Sequence[Dict[str, Any]]) -> List[str]:
-    """Return the Markdown perf table and verdicts."""
+    """Return the Markdown perf table and verdicts (and the sonar extraction row, if any)."""
+    extraction = extraction_table(rows)
+    rows = guidance_rows(rows)
     header = ['method', 'obstacles', 'mean step [us]', 'p99 step [us]', 'cold build [ms]',
               'zones (merged)', 'inside zone', 'offline loop [sim s / wall s]']
     cells = [[r['method'], str(r['obstacles']), f'{r["mean_step_us"]:.0f}',
@@ -153,6 +155,9 @@ def perf_section(rows: Sequence[Dict[str, Any]]) -> List[str]:
                          f'obstacles = {growth:.0f}x the time for 100x the obstacles (linear: '
                          f'{_verdict(growth <= 100.0)}); offline loop {fmt(loop, ".0f")}x real '
                          f'time (target >= 500: {_verdict(loop is not None and loop >= 500)}).')
+    if extraction[1]:
+        lines += ['', 'sonar_obstacles core per raw scan (`kind` `sonar_extraction`):', '',
+                  markdown_table(*extraction)]
     return lines
 
 
@@ -272,7 +277,7 @@ def readme_results(directory: str) -> str:
     paper = _read_json(directory, 'paper.json')
     axis = _read_json(directory, 'axis.json')
     mc = _read_json(directory, 'montecarlo.json')
-    perf = _read_json(directory, 'perf.json')
+    perf = guidance_rows(_read_json(directory, 'perf.json'))
     revision = _read_revision(directory)
     n_mc = len({r['scenario'] for r in mc})
     seeds = [r['seed'] for r in mc if r.get('seed') is not None]
