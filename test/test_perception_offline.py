@@ -1,11 +1,13 @@
 """The offline entry points: ScanSensor (beams + perception) into the guidance's tracker."""
 
 import math
+import os
 
-from deepc_avoidance.perception.pipeline import PerceptionParams, SonarPerception
+from deepc_avoidance.perception.pipeline import perceive, PerceptionParams, SonarPerception
 from deepc_avoidance.ros.scan_messages import laser_scan_msg
+from deepc_avoidance.sim.runner import run_offline
 from deepc_avoidance.sim.scan_sensor import ScanSensor
-from deepc_avoidance.sim.scenario import SonarMount, SonarSpec
+from deepc_avoidance.sim.scenario import load_scenario, SonarMount, SonarSpec
 from deepc_avoidance.tracking import ObstacleTracker
 from perception_helpers import circle
 import pytest
@@ -48,3 +50,35 @@ def test_scan_sensor_needs_poses_and_the_message_builder_keeps_rep117():
     core = SonarPerception(PerceptionParams(mount=sensor.perception.params.mount))
     core.poses.push(0.0, 0.0, 0.0, 0.0)
     assert core.on_scan_msg(msg) is not None and not core.rejected
+
+
+def test_the_audit_counts_a_track_that_never_matched_a_true_obstacle_as_false():
+    # the sonar sees a rock and a ghost (a body that is in the scans but not in the truth
+    # the audit is given): the rock's track is a true one, the ghost's a false one
+    rock, ghost = circle(1, 80.0, 10.0, 6.0), circle(2, 90.0, -40.0, 3.0)
+    sensor = ScanSensor(SonarSpec(beams=256), seed=1)
+    for k in range(0, 201):                       # 20 s at 10 Hz, vehicle still
+        t = 0.1 * k
+        sensor.push_pose(t, 0.0, 0.0, 0.0)
+        if sensor.due(t):
+            sensor.last_scans = sensor.source.scans(t, lambda tt: [rock, ghost])
+            perceive(sensor.perception, sensor.last_scans)
+            sensor.audit.observe(sensor.perception, lambda tt: [rock])
+    fields = sensor.track_fields()
+    assert fields['confirmed_tracks'] == 2 and fields['false_tracks'] == 1
+    assert fields['false_tracks_2m'] == 1 and fields['false_tracks_10m'] == 1
+    d = sorted(sensor.audit.closest_m.values())
+    assert d[0] < 0.0                              # the rock's centre: inside the rock
+    assert d[1] == pytest.approx(math.hypot(10.0, 50.0) - 6.0, abs=2.0)   # ghost to the rock
+
+
+def test_offline_rows_count_false_tracks_with_raw_scans_only():
+    here = os.path.dirname(os.path.abspath(__file__))
+    sc = load_scenario(os.path.join(here, '..', 'config', 'scenarios',
+                                    'scan_cluttered_field.yaml'))
+    scan = run_offline(sc, 'geometric', max_time_s=60.0, sensor='scan').row
+    assert scan['confirmed_tracks'] >= 1 and scan['false_tracks'] == 0
+    assert scan == run_offline(sc, 'geometric', max_time_s=60.0, sensor='scan').row | {
+        k: scan[k] for k in ('mean_step_us', 'p99_step_us')}   # same seed, same row
+    markers = run_offline(sc, 'geometric', max_time_s=10.0, sensor='markers').row
+    assert markers['false_tracks'] is None and markers['confirmed_tracks'] is None

@@ -260,8 +260,9 @@ def extraction_table(rows: Sequence[Dict[str, Any]]) -> Tuple[List[str], List[Li
     cells = [[str(r['beams']), str(r['obstacles']), f'{r["mean_us"]:.0f}',
               f'{r["p99_us"]:.0f}', f'{r["mean_cpu_us"]:.0f}', f'{r["core_mean_us"]:.0f}',
               f'{r["core_p99_us"]:.0f}', str(r['confirmed_tracks']),
-              f'mean <= {r["target_mean_us"]:.0f}: '
-              f'{"met" if r["mean_us"] <= r["target_mean_us"] else "NOT met"}']
+              f'mean <= {r["target_mean_us"]:.0f}: wall '
+              f'{"met" if r["mean_us"] <= r["target_mean_us"] else "NOT met"}, CPU '
+              f'{"met" if r["mean_cpu_us"] <= r["target_mean_us"] else "NOT met"}']
              for r in rows if r.get('kind') == EXTRACTION_KIND]
     return header, cells
 

@@ -66,7 +66,10 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
     contradicts the scenario's ``expect``), errors, near_misses (sum),
     side_switches (sum), max_abs_turn_rate (max), mean of the per-run peaks, and
     ``path_vs_dipole``: the mean ratio path / dipole path over the scenarios both solved
-    (reached, no collision), with ``shorter_or_equal`` of those and their count ``paired``.
+    (reached, no collision), with ``shorter_or_equal`` of those and their count ``paired``;
+    with raw scans (``--sensor scan``) ``false_tracks`` (sum over the runs: confirmed tracks
+    never near a true obstacle, ``sim.scan_sensor.TrackAudit``) and ``false_tracks_per_hour``
+    of simulated time (the runs' ``duration``); None without raw scans.
     """
     methods: List[str] = []
     for r in rows:
@@ -79,6 +82,9 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
         mine = [r for r in rows if r['method'] == m]
         ok = [r for r in mine if r['reached'] and not r['collision']]
         peaks = [r['max_abs_turn_rate'] for r in mine if r['max_abs_turn_rate'] is not None]
+        scanned = [r for r in mine if r.get('false_tracks') is not None
+                   and r.get('duration') is not None]
+        scanned_s = sum(r['duration'] for r in scanned)
         ratios = [r['path_length'] / dipole[r['scenario']]['path_length'] for r in ok
                   if r['scenario'] in dipole and dipole[r['scenario']]['path_length'] > 0.0]
         out.append({
@@ -94,6 +100,9 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
             'path_vs_dipole': float(np.mean(ratios)) if ratios else None,
             'shorter_or_equal': sum(1 for x in ratios if x <= 1.0 + 1e-9),
             'paired': len(ratios),
+            'false_tracks': sum(r['false_tracks'] for r in scanned) if scanned else None,
+            'false_tracks_per_hour': (3600.0 * sum(r['false_tracks'] for r in scanned)
+                                      / scanned_s if scanned and scanned_s > 0.0 else None),
         })
     return out
 
@@ -106,7 +115,8 @@ SUMMARY_COLUMNS = (
     ('max_abs_turn_rate', 'max peak |r|', '.3f'),
     ('mean_peak_turn_rate', 'mean peak |r|', '.3f'),
     ('path_vs_dipole', 'path / dipole', '.3f'), ('shorter_or_equal', '<= dipole', 'd'),
-    ('paired', 'paired', 'd'))
+    ('paired', 'paired', 'd'), ('false_tracks', 'false tracks', 'd'),
+    ('false_tracks_per_hour', 'false tracks / h', '.2f'))
 
 
 def summary_cells(summary: Iterable[Dict[str, Any]]) -> Tuple[List[str], List[List[str]]]:

@@ -270,4 +270,8 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
     result.zones = session.zones
     result.row = sim.result_row(method, turn_rate_setpoints_radps=result.turn_rate_radps,
                                 step_us=result.step_us, safety_factor=sp.guidance.safety_factor)
+    # raw scans: confirmed tracks and false tracks (never near a true obstacle; ScanSensor)
+    result.row.update(scan.track_fields() if scan is not None else
+                      dict.fromkeys(('confirmed_tracks', 'false_tracks', 'false_tracks_2m',
+                                     'false_tracks_10m')))
     return result

@@ -16,14 +16,61 @@ DELETE of dropped ones) computed from simulated raw scans, so ``benchmark --sens
 
 from __future__ import annotations
 
-from typing import Callable, List, Optional, Sequence
+import math
+from typing import Callable, Dict, List, Optional, Sequence
 
 from deepc_avoidance.adapters import MarkerUpdate
 from deepc_avoidance.perception.pipeline import perceive, PerceptionParams, SonarPerception
 from deepc_avoidance.perception.returns import Mount, PoseHistory
 from deepc_avoidance.sim.beams import BeamSonar, Pose, ScanFields
+from deepc_avoidance.sim.collision import obstacle_signed_distance
 from deepc_avoidance.sim.scenario import ObstacleSpec, SonarSpec
 import numpy as np
+
+
+FALSE_TRACK_DISTANCE_M = 5.0
+"""A confirmed track whose centre stays farther than this from every true obstacle boundary
+for its whole confirmed life is a false track [m]. 5 m is the association's gate at zero time
+(``perception.tracks.GATE_M``, 3 m: the noise allowed of a centre estimate) plus one beam's
+footprint at the default full range (120 deg / 128 beams at 150 m: 2.5 m, the widest a single
+return is smeared sideways), rounded down: a track of a true body (its centre inside the body,
+or on the part seen, even when the fan cuts it) comes within it at least once; a track that
+never does is not that body. The run's rows also hold the counts at 2 m and 10 m
+(``false_tracks_2m``, ``false_tracks_10m``) to show how much the figure depends on it."""
+
+
+class TrackAudit:
+    """
+    Confirmed tracks against the ground truth: which of them never matched a true obstacle.
+
+    After every ping, each confirmed track's centre is compared with the true obstacles at the
+    track's stamp (its latest hit, so a mover's track is not judged against where the body
+    moved since): its smallest signed distance to a true boundary over its confirmed life is
+    kept. At the end, a track whose smallest distance stayed above ``distance_m`` is false.
+    """
+
+    def __init__(self) -> None:
+        """Start with no track seen."""
+        self.closest_m: Dict[int, float] = {}     # track id -> min distance to a true boundary
+
+    def observe(self, perception: SonarPerception,
+                obstacles_at: Callable[[float], Sequence[ObstacleSpec]]) -> None:
+        """Compare the confirmed tracks of ``perception`` with the true obstacles."""
+        truth: Dict[float, list] = {}
+        for r in perception.confirmed():
+            if r.stamp_s not in truth:
+                truth[r.stamp_s] = [o.to_obstacle() for o in obstacles_at(r.stamp_s)]
+            d = min((obstacle_signed_distance(o, r.x_m, r.y_m) for o in truth[r.stamp_s]),
+                    default=math.inf)
+            self.closest_m[r.track_id] = min(self.closest_m.get(r.track_id, math.inf), d)
+
+    def confirmed(self) -> int:
+        """Return the number of tracks that were confirmed."""
+        return len(self.closest_m)
+
+    def false_tracks(self, distance_m: float = FALSE_TRACK_DISTANCE_M) -> int:
+        """Return the number of confirmed tracks never within ``distance_m`` of a true body."""
+        return sum(1 for d in self.closest_m.values() if not d <= distance_m)
 
 
 def default_perception_params(spec: SonarSpec) -> PerceptionParams:
@@ -80,6 +127,7 @@ class ScanSensor:
         self.source = ScanSource(spec, seed=seed)
         self.source.poses = self.perception.poses      # one pose history: the node's odometry
         self.last_scans: List[ScanFields] = []
+        self.audit = TrackAudit()
 
     def push_pose(self, t_s: float, x_m: float, y_m: float, yaw_rad: float) -> None:
         """Record the vehicle pose (the odometry of the node; also used to cast the beams)."""
@@ -96,6 +144,19 @@ class ScanSensor:
 
     def ping(self, t_s: float, obstacles_at: Callable[[float], Sequence[ObstacleSpec]],
              ) -> List[MarkerUpdate]:
-        """Ping now; return the obstacle list for the guidance (world frame, ns ``sonar``)."""
+        """
+        Ping now; return the obstacle list for the guidance (world frame, ns ``sonar``).
+
+        The confirmed tracks are then checked against the true obstacles (``audit``).
+        """
         self.last_scans = self.source.scans(t_s, obstacles_at)
-        return perceive(self.perception, self.last_scans)
+        updates = perceive(self.perception, self.last_scans)
+        self.audit.observe(self.perception, obstacles_at)
+        return updates
+
+    def track_fields(self) -> Dict[str, int]:
+        """Return the result-row fields of the audit (confirmed and false tracks)."""
+        audit = self.audit
+        return {'confirmed_tracks': audit.confirmed(), 'false_tracks': audit.false_tracks(),
+                'false_tracks_2m': audit.false_tracks(2.0),
+                'false_tracks_10m': audit.false_tracks(10.0)}
