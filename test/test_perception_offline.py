@@ -3,6 +3,7 @@
 import math
 import os
 
+from deepc_avoidance.evaluation.tables import summarize, summary_cells
 from deepc_avoidance.perception.pipeline import perceive, PerceptionParams, SonarPerception
 from deepc_avoidance.ros.scan_messages import laser_scan_msg
 from deepc_avoidance.sim.runner import run_offline
@@ -82,3 +83,18 @@ def test_offline_rows_count_false_tracks_with_raw_scans_only():
         k: scan[k] for k in ('mean_step_us', 'p99_step_us')}   # same seed, same row
     markers = run_offline(sc, 'geometric', max_time_s=10.0, sensor='markers').row
     assert markers['false_tracks'] is None and markers['confirmed_tracks'] is None
+
+
+def test_the_summary_gives_false_tracks_per_hour_of_simulated_time():
+    def row(false, duration, scenario):
+        return {'scenario': scenario, 'method': 'geometric', 'reached': True,
+                'collision': False, 'failure': None, 'near_misses': 0, 'side_switches': 0,
+                'max_abs_turn_rate': 0.1, 'path_length': 100.0, 'false_tracks': false,
+                'duration': duration}
+
+    (s,) = summarize([row(1, 1800.0, 'a'), row(0, 1800.0, 'b'), row(2, 3600.0, 'c')])
+    assert s['false_tracks'] == 3 and s['false_tracks_per_hour'] == pytest.approx(1.5)
+    assert 'false tracks / h' in summary_cells([s])[0]
+    (m,) = summarize([row(None, 600.0, 'a')])                    # markers: no such figure
+    assert m['false_tracks'] is None and m['false_tracks_per_hour'] is None
+    assert 'false tracks / h' not in summary_cells([m])[0]

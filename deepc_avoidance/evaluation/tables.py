@@ -115,13 +115,18 @@ SUMMARY_COLUMNS = (
     ('max_abs_turn_rate', 'max peak |r|', '.3f'),
     ('mean_peak_turn_rate', 'mean peak |r|', '.3f'),
     ('path_vs_dipole', 'path / dipole', '.3f'), ('shorter_or_equal', '<= dipole', 'd'),
-    ('paired', 'paired', 'd'), ('false_tracks', 'false tracks', 'd'),
-    ('false_tracks_per_hour', 'false tracks / h', '.2f'))
+    ('paired', 'paired', 'd'))
+
+SCAN_SUMMARY_COLUMNS = (
+    ('false_tracks', 'false tracks', 'd'), ('false_tracks_per_hour', 'false tracks / h', '.2f'))
+"""Summary columns of runs with raw scans (``--sensor scan``), shown when there are some."""
 
 
 def summary_cells(summary: Iterable[Dict[str, Any]]) -> Tuple[List[str], List[List[str]]]:
-    """Return the header and cells of the per-method summary."""
-    return _cells(summary, SUMMARY_COLUMNS)
+    """Return the header and cells of the per-method summary (false tracks with raw scans)."""
+    summary = list(summary)
+    scanned = any(s.get('false_tracks') is not None for s in summary)
+    return _cells(summary, SUMMARY_COLUMNS + (SCAN_SUMMARY_COLUMNS if scanned else ()))
 
 
 def failure_lines(rows: Iterable[Dict[str, Any]]) -> List[str]:
