@@ -10,7 +10,7 @@
 # Environment: ROS_DOMAIN_ID (default 57), RTF (real-time factor, default 5), BIN (directory
 # of the installed executables, default install/deepc_avoidance/lib/deepc_avoidance), ONLY
 # (record only the bags named in it, e.g. ONLY=crossing_mover).
-# A scenario whose sonar.output is scan (scan_crossing_mover) runs closed_loop --sensor scan:
+# A scenario whose sonar.output is scan (scan_*) runs closed_loop --sensor scan:
 # sim_vehicle publishes raw LaserScans, sonar_obstacles turns them into the obstacle list the
 # guidance consumes, and the bag holds sonar/scan too.
 set -euo pipefail
@@ -27,6 +27,7 @@ BAGS=(
   "strong_cross_current config/scenarios/strong_cross_current.yaml geometric"
   "two_overlapping      config/scenarios/two_overlapping.yaml      geometric"
   "scan_crossing_mover  config/scenarios/scan_crossing_mover.yaml  geometric"
+  "scan_scanning_sonar  config/scenarios/scan_scanning_sonar.yaml  geometric"
 )
 if [ -n "${ONLY:-}" ]; then
   kept=()

@@ -77,11 +77,15 @@ def test_a_shipped_bag_was_recorded_with_raw_scans():
     # guidance consumed is the tracks of sonar_obstacles (ns 'sonar'), which the replay feeds
     scanned = [bag for bag in shipped_bags()
                if '/sonar/scan' in (bag / 'metadata.yaml').read_text(encoding='utf-8')]
-    assert [bag.name for bag in scanned] == ['scan_crossing_mover']
-    with B.BagReader(scanned[0]) as reader:
-        namespaces = {m.ns for message in reader.messages(['obstacles'])
-                      for m in message.msg.markers}
-    assert namespaces == {'sonar'}
+    # a forward-looking multibeam (one 256-beam scan per ping) and a mechanically scanning
+    # sonar (one beam at a time, 4 s per sweep: its lists are stamped seconds before they
+    # are sent)
+    assert [bag.name for bag in scanned] == ['scan_crossing_mover', 'scan_scanning_sonar']
+    for bag in scanned:
+        with B.BagReader(bag) as reader:
+            namespaces = {m.ns for message in reader.messages(['obstacles'])
+                          for m in message.msg.markers}
+        assert namespaces == {'sonar'}
 
 
 @pytest.mark.parametrize('bag', shipped_bags()[:1], ids=lambda p: p.name)

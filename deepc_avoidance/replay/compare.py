@@ -191,6 +191,19 @@ def _odometry_index(stamps_sorted: List[int], stamp: int) -> int:
     return -1
 
 
+RECORDER_CLOCK_S = 0.5
+"""The recorder logged on the stamps' clock when the odometry's median log time - stamp is
+within [0, this] [s] (closed_loop's recorder on sim time: 0)."""
+
+
+def _recorded_on_the_stamps_clock(odoms: List[Tuple[int, int, BagMessage]]) -> bool:
+    """Tell whether the bag's log times are on the clock of the odometry stamps."""
+    if not odoms:
+        return False
+    lags = sorted(m.log_time_ns - stamp for stamp, _, m in odoms)
+    return 0 <= lags[len(lags) // 2] <= RECORDER_CLOCK_S * 1e9
+
+
 class _StampOrder:
     """The inputs of a bag in stamp order, fed to the session up to each recorded tick."""
 
@@ -203,6 +216,12 @@ class _StampOrder:
         for seq, message in enumerate(reader.messages(roles)):
             (self.odoms if message.role == 'odom' else self.others).append(
                 (stamp_of(message), seq, message))
+        if _recorded_on_the_stamps_clock(self.odoms):
+            # an obstacle list is a tracker's output: stamped with its data's time (a scanning
+            # sonar's cluster: seconds before the list is sent), received when it was sent,
+            # which the recorder's log time tells on this clock
+            self.others = [(max(stamp, m.log_time_ns) if m.role == 'obstacles' else stamp,
+                            seq, m) for stamp, seq, m in self.others]
         self.odoms.sort(key=lambda item: item[:2])
         self.others.sort(key=lambda item: item[:2])
         self.odom_stamps = [item[0] for item in self.odoms]
@@ -282,7 +301,10 @@ def compare(reader: BagReader, params: SessionParams, *, tolerance: float = DEFA
     its tick is reconstructed from their stamps, not from the recorder's log times (a recorder
     under load delivers one topic seconds later than another, so log order is not the order in
     which the node received them): inputs are fed in stamp order with ``now_s`` = stamp, and
-    the node had those stamped before S. Those stamped from S to S + ``window_s`` may have
+    the node had those stamped before S. An obstacle list is the exception when the recorder
+    logged on the stamps' clock (``closed_loop``'s bags, sim time): a tracker stamps it with
+    its newest datum, which may be seconds older than the list (a scanning sonar's sweep), so
+    it counts from the later of its stamp and its log time. Those stamped from S to S + ``window_s`` may have
     reached it before its tick as well: when the setpoint is beyond tolerance, taking the
     first k of them is tried too and the best is kept (reported as ``reordered``). Inputs
     without a stamp use their log time.
