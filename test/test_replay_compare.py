@@ -5,6 +5,7 @@ from types import SimpleNamespace as NS
 from deepc_avoidance import bag as B
 from deepc_avoidance import replay as R
 from deepc_avoidance.cli import replay as C
+from deepc_avoidance.replay.compare import _recorded_on_the_stamps_clock
 from deepc_avoidance.replay.inputs import stamp_of
 from deepc_avoidance.session import SessionParams
 from deepc_avoidance.types import GuidanceParams
@@ -76,3 +77,15 @@ def test_an_obstacle_list_is_placed_at_its_newest_marker():
     assert stamp_of(message(100, 40)) == 100 * 10**9
     assert stamp_of(message()) == 123           # no marker: its log time
     assert stamp_of(message(0)) == 123          # unstamped: its log time
+
+
+def test_log_times_count_for_obstacle_lists_only_on_the_stamps_clock():
+    def odom(stamp_ns, log_ns):
+        return (stamp_ns, 0, B.BagMessage('odom', '/odom', 'nav_msgs/msg/Odometry', log_ns,
+                                          b'', None))
+
+    sim = [odom(k * 50_000_000, k * 50_000_000) for k in range(20)]          # closed_loop
+    wall = [odom(k * 50_000_000, 1_700_000_000 * 10**9 + k * 50_000_000) for k in range(20)]
+    assert _recorded_on_the_stamps_clock(sim)
+    assert not _recorded_on_the_stamps_clock(wall)      # a recorder on another clock
+    assert not _recorded_on_the_stamps_clock([])
