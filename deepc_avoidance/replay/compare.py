@@ -305,9 +305,9 @@ def compare(reader: BagReader, params: SessionParams, *, tolerance: float = DEFA
     logged on the stamps' clock (``closed_loop``'s bags, sim time): a tracker stamps it with
     its newest datum, which may be seconds older than the list (a scanning sonar's sweep), so
     it counts from the later of its stamp and its log time. Those stamped from S to
-    S + ``window_s`` may have reached it before its tick as well: when the setpoint is beyond tolerance, taking the
-    first k of them is tried too and the best is kept (reported as ``reordered``). Inputs
-    without a stamp use their log time.
+    S + ``window_s`` may have reached it before its tick as well: when the setpoint is beyond
+    tolerance, taking the first k of them is tried too and the best is kept (reported as
+    ``reordered``). Inputs without a stamp use their log time.
 
     :param reader: the open bag; it must contain ``guidance/gradient``.
     :param params: session parameters (those the node ran with, for a passing comparison).
