@@ -3,6 +3,7 @@
 import json
 import math
 
+from deepc_avoidance import bag as B
 from deepc_avoidance import replay as R
 from deepc_avoidance.cli import replay as C
 from deepc_avoidance.types import wrap_angle
@@ -78,6 +79,22 @@ def test_shipped_bag_reproduces_every_recorded_setpoint_exactly(bag, tmp_path, c
         # of code revised since the bags were recorded differ in the last bits (measured
         # 6.7e-16 rad/s): 1e-15, nine orders below the verdict's default tolerance 1e-6.
         assert worst['deviation'] <= 1e-15, (channel, worst)
+
+
+def test_a_shipped_bag_was_recorded_with_raw_scans():
+    # closed_loop --sensor scan: the raw sonar/scan is in the bag and the obstacle list the
+    # guidance consumed is the tracks of sonar_obstacles (ns 'sonar'), which the replay feeds
+    scanned = [bag for bag in shipped_bags()
+               if '/sonar/scan' in (bag / 'metadata.yaml').read_text(encoding='utf-8')]
+    # a forward-looking multibeam (one 256-beam scan per ping) and a mechanically scanning
+    # sonar (one beam at a time, 4 s per sweep: its lists are stamped seconds before they
+    # are sent)
+    assert [bag.name for bag in scanned] == ['scan_crossing_mover', 'scan_scanning_sonar']
+    for bag in scanned:
+        with B.BagReader(bag) as reader:
+            namespaces = {m.ns for message in reader.messages(['obstacles'])
+                          for m in message.msg.markers}
+        assert namespaces == {'sonar'}
 
 
 @pytest.mark.parametrize('bag', shipped_bags()[:1], ids=lambda p: p.name)

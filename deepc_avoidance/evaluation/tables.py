@@ -92,7 +92,10 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
     (reached, no collision; the dipole of the same configuration), with ``shorter_or_equal``
     of those and their count ``paired``; flyability: ``max_r_outside`` (max over the runs of
     the peak |r| outside every zone) and ``over_design`` (runs whose peak |r| outside every
-    zone exceeds the design rate min(DESIGN_TURN_RATE_RADPS, the run's max_turn_rate)).
+    zone exceeds the design rate min(DESIGN_TURN_RATE_RADPS, the run's max_turn_rate)); with
+    raw scans (``--sensor scan``) ``false_tracks`` (sum over the runs: confirmed tracks never
+    near a true obstacle, ``sim.scan_sensor.TrackAudit``) and ``false_tracks_per_hour`` of
+    simulated time (the runs' ``duration``); None without raw scans.
     """
     groups: Dict[Tuple[str, str], List[Dict[str, Any]]] = {}
     for r in rows:
@@ -112,6 +115,9 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
         pairs = [(r, dipole.get((r['scenario'], config))) for r in ok]
         ratios = [r['path_length'] / d['path_length'] for r, d in pairs
                   if d is not None and d['path_length'] > 0.0]
+        scanned = [r for r in mine if r.get('false_tracks') is not None
+                   and r.get('duration') is not None]
+        scanned_s = sum(r['duration'] for r in scanned)
         out.append({
             **({'config': config} if by_config else {}),
             'method': m, 'runs': len(mine), 'reached': sum(bool(r['reached']) for r in mine),
@@ -128,6 +134,9 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
             'path_vs_dipole': float(np.mean(ratios)) if ratios else None,
             'shorter_or_equal': sum(1 for x in ratios if x <= 1.0 + 1e-9),
             'paired': len(ratios),
+            'false_tracks': sum(r['false_tracks'] for r in scanned) if scanned else None,
+            'false_tracks_per_hour': (3600.0 * sum(r['false_tracks'] for r in scanned)
+                                      / scanned_s if scanned and scanned_s > 0.0 else None),
         })
     return out
 
@@ -143,11 +152,19 @@ SUMMARY_COLUMNS = (
     ('path_vs_dipole', 'path / dipole', '.3f'), ('shorter_or_equal', '<= dipole', 'd'),
     ('paired', 'paired', 'd'))
 
+SCAN_SUMMARY_COLUMNS = (
+    ('false_tracks', 'false tracks', 'd'), ('false_tracks_per_hour', 'false tracks / h', '.2f'))
+"""Summary columns of runs with raw scans (``--sensor scan``), shown when there are some."""
+
 
 def summary_cells(summary: Iterable[Dict[str, Any]]) -> Tuple[List[str], List[List[str]]]:
-    """Return the header and cells of the per-method summary (configuration first, if any)."""
+    """Return the header and cells of the per-method summary.
+
+    The configuration comes first when there is one; the false tracks are added with raw scans.
+    """
     summary = list(summary)
-    columns = SUMMARY_COLUMNS
+    scanned = any(s.get('false_tracks') is not None for s in summary)
+    columns = SUMMARY_COLUMNS + (SCAN_SUMMARY_COLUMNS if scanned else ())
     if any('config' in s for s in summary):
         columns = (('config', 'configuration', 's'),) + columns
     return _cells(summary, columns)

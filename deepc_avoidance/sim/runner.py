@@ -308,4 +308,8 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
                                 step_us=result.step_us, safety_factor=sp.guidance.safety_factor)
     result.row.update(flyability(result.turn_rate_radps, result.inside_zone, result.course_rad,
                                  result.r_radps))
+    # raw scans: confirmed tracks and false tracks (never near a true obstacle; ScanSensor)
+    result.row.update(scan.track_fields() if scan is not None else
+                      dict.fromkeys(('confirmed_tracks', 'false_tracks', 'false_tracks_2m',
+                                     'false_tracks_10m')))
     return result
