@@ -220,3 +220,42 @@ def test_closed_loop_with_raw_scans_runs_three_processes_and_reaches_the_goal(tm
     assert row['min_clearance'] > scenario.vehicle.length / 2.0
     _, topics = _bag_turn_rates(str(bag))
     assert {'/sonar/scan', '/obstacles', '/guidance/turn_rate'} <= topics
+
+
+@pytest.mark.integration
+def test_faults_act_on_the_wire_and_the_loop_still_reaches_the_goal(tmp_path):
+    """Issue 13: sim_vehicle applies the scenario's faults to what it publishes over DDS.
+
+    crossing_mover_faults loses 30 % of the odometry and sonar messages, delays them by up to
+    200 ms and duplicates / reorders 5 %: the recorded odometry must show the losses (count) and
+    the reordering (stamps going back), and the guidance must still reach the goal clear of the
+    mover.
+    """
+    from pathlib import Path
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import get_typestore, Stores
+    path = os.path.join(SCENARIOS, 'crossing_mover_faults.yaml')
+    scenario = load_scenario(path)
+    summary = tmp_path / 'summary.json'
+    bag = tmp_path / 'bag'
+    proc = _closed_loop(['--scenario', path, '--summary', str(summary), '--record', str(bag),
+                         '--real-time-factor', str(RTF / 2.0)], 66)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    row = json.loads(summary.read_text())
+    assert row['reached'] and not row['collision'], row
+    assert row['min_clearance'] > scenario.vehicle.length / 2.0
+    counts = row['fault_counts']
+    for link in ('odom', 'sonar'):
+        sent = counts[f'{link}_sent']
+        assert sent > 0
+        assert 0.25 < counts[f'{link}_dropped'] / sent < 0.35, counts
+        assert counts[f'{link}_duplicated'] > 0 and counts[f'{link}_reordered'] > 0, counts
+    stamps = []
+    with AnyReader([Path(bag)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        conns = [c for c in reader.connections if c.topic == '/odom']
+        for conn, _, raw in reader.messages(connections=conns):
+            m = reader.deserialize(raw, conn.msgtype)
+            stamps.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+    delivered = counts['odom_sent'] - counts['odom_dropped'] + counts['odom_duplicated']
+    assert abs(len(stamps) - delivered) <= 0.02 * delivered, (len(stamps), counts)
+    assert any(b < a for a, b in zip(stamps, stamps[1:])), 'no odometry arrived out of order'

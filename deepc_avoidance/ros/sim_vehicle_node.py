@@ -22,6 +22,14 @@ the latest ``guidance/course`` with ``guidance/turn_rate`` as feed-forward, and 
   setpoints arrive, then every 10 s for late joiners);
 - ``sim/truth`` (visualization_msgs/MarkerArray, 1 Hz): the true obstacles (ns ``truth``).
 
+The scenario's ``faults`` (``sim/faults.py``, the same seeded links as the offline runner's,
+seeded with ``seed``) act on what it publishes: ``odom`` goes through the odometry link, the
+``obstacles`` lists and the ``sonar/scan`` scans through the sonar link (drop, delay + jitter in
+simulated time, duplicates, reordering, sonar outages). A message keeps its stamp (the time it
+was measured) and is published at its delivery time; ``/clock``, ``current``, ``goal_pose`` and
+``sim/truth`` are not faulted. The summary then has ``fault_counts`` (sent, dropped, duplicated,
+reordered per link).
+
 Collisions are detected against the true obstacle shapes (hull = circle of diameter L). The run
 ends at the goal (scenario ``goal_tolerance``) or at ``max_time``; the node then writes the
 summary JSON (parameter ``summary``, INTERFACE.md result fields) and exits 0. Before starting,
@@ -66,6 +74,7 @@ from .scan_messages import laser_scan_msg
 from .. import diagnostics
 from ..atomic import write_json_atomic
 from ..params import SIM_VEHICLE
+from ..sim.faults import FaultyInputs
 from ..sim.metrics import format_row
 from ..sim.scan_sensor import ScanSource
 from ..sim.scenario import load_scenario, Scenario, ScenarioError, SONAR_OUTPUTS
@@ -122,6 +131,10 @@ class SimVehicleNode(Node):
         self.sync_waits = 0
         self.sync_given_up = False
         self.wall_start = time.monotonic()
+        # the scenario's faults on the published inputs (None: published as measured)
+        self.faults = (FaultyInputs(self.scenario.faults, int(p['seed']),
+                                    self._deliver_odom, self._deliver_sonar)
+                       if self.scenario.faults.active else None)
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -230,9 +243,28 @@ class SimVehicleNode(Node):
         self.pub_goal.publish(messages.goal_msg(self.scenario.goal, self.t_s,
                                                 self.p['world_frame']))
 
+    def _deliver_odom(self, msg: Odometry, t_s: float) -> None:
+        self.pub_odom.publish(msg)
+
+    @staticmethod
+    def _deliver_sonar(item: Any, t_s: float) -> None:
+        publisher, msg = item               # obstacles and scans share the sonar link
+        publisher.publish(msg)
+
+    def _send_sonar(self, publisher: Any, msg: Any) -> None:
+        """Publish a sonar message now, or hand it to the faulty sonar link."""
+        if self.faults is None:
+            publisher.publish(msg)
+        else:
+            self.faults.sonar.send(self.t_s, (publisher, msg))
+
     def _publish_odom(self) -> None:
-        self.pub_odom.publish(messages.odometry_msg(self.sim.vehicle.state, self.t_s,
-                                                    self.p['world_frame'], self.p['base_frame']))
+        msg = messages.odometry_msg(self.sim.vehicle.state, self.t_s, self.p['world_frame'],
+                                    self.p['base_frame'])
+        if self.faults is None:
+            self.pub_odom.publish(msg)
+        else:
+            self.faults.odom.send(self.t_s, msg)
 
     def _publish_current(self) -> None:
         self.pub_current.publish(messages.current_msg(self.sim.current(), self.t_s,
@@ -241,7 +273,7 @@ class SimVehicleNode(Node):
     def _publish_sonar(self) -> None:
         dets = self.sim.ping(self.p['obstacles_frame'])
         frame_ids = {'world': self.p['world_frame'], 'body': self.p['base_frame']}
-        self.pub_obstacles.publish(MarkerArray(markers=[
+        self._send_sonar(self.pub_obstacles, MarkerArray(markers=[
             messages.marker_from_fields(marker_fields(d, frame_ids[d.frame])) for d in dets]))
 
     def _publish_scans(self) -> None:
@@ -249,7 +281,7 @@ class SimVehicleNode(Node):
         self.scan.push_pose(self.t_s, st.x_m, st.y_m, st.yaw_rad)
         if self.scan.due(self.t_s):
             for fields in self.scan.scans(self.t_s, self.sim.world.obstacle_specs_at):
-                self.pub_scan.publish(laser_scan_msg(fields, self.p['sonar_frame']))
+                self._send_sonar(self.pub_scan, laser_scan_msg(fields, self.p['sonar_frame']))
 
     def _publish_truth(self) -> None:
         self.pub_truth.publish(MarkerArray(markers=[
@@ -283,6 +315,8 @@ class SimVehicleNode(Node):
             self._publish_scans()
         if self.output != 'scan' and self.sim.sonar_due():
             self._publish_sonar()
+        if self.faults is not None:
+            self.faults.deliver(self.t_s)     # what the faulty links deliver by now
 
     def step(self) -> None:
         """Advance the simulation by one step, detect collisions and the end of the run."""
@@ -312,6 +346,8 @@ class SimVehicleNode(Node):
         collision = self.sim.collision
         row['collision_time'] = collision.t_s if collision is not None else None
         row['sync_waits'] = self.sync_waits
+        if self.faults is not None:
+            row['fault_counts'] = dict(self.faults.counts())
         self.summary = row
         self.done = True
         self.get_logger().info(format_row(row))
