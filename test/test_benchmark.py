@@ -127,6 +127,11 @@ def test_failure_reason_for_an_unreachable_run(tmp_path, capsys):
     (['--random', '0'], '--random'),
     (['--seed', '3'], '--seed needs --random'),
     (['--vehicle-turn-rate', '-1', '--random', '1'], '--vehicle-turn-rate'),
+    (['--faults', 'lose=0.3', '--random', '1'], 'faults.odom.lose'),
+    (['--faults', 'drop=1.0', '--random', '1'], 'faults.odom.drop'),
+    (['--faults', 'odom.jitter=-0.2', '--random', '1'], 'faults.odom.jitter'),
+    (['--faults', 'drop', '--random', '1'], 'KEY=VALUE'),
+    (['--faults', 'drop=0.1', '--perf'], '--perf'),
 ])
 def test_bad_arguments_exit_2_with_one_line(args, words, tmp_path, capsys):
     path = tmp_path / 'never.json'
@@ -160,3 +165,24 @@ def test_perf_rows(tmp_path, capsys, monkeypatch):
         assert r['zones'] == r['obstacles'] and r['merged_zones'] == 0   # zones kept apart
         assert 0.0 <= r['inside_zone_share'] <= 1.0
     assert 'sim s / wall s' in out
+
+
+def test_faults_option_flies_the_same_run_as_the_scenario_with_those_faults(tmp_path, capsys):
+    """--faults over crossing_mover == the library's crossing_mover_faults (same links, seed)."""
+    path = tmp_path / 'rows.json'
+    code, out, _ = _run(['--scenario', os.path.join(SCENARIOS, 'crossing_mover.yaml'),
+                         os.path.join(SCENARIOS, 'crossing_mover_faults.yaml'),
+                         '--method', 'geometric', '--workers', '1', '--json', str(path),
+                         '--faults', 'drop=0.3,jitter=0.2,duplicate=0.05,reorder=0.05'], capsys)
+    assert code == 0
+    over, own = json.loads(path.read_text())
+    assert (over['scenario'], own['scenario']) == ('crossing_mover', 'crossing_mover_faults')
+    assert _strip(dict(over, scenario=None)) == _strip(dict(own, scenario=None))
+    clean = tasks.run_task(tasks.Task(0, over_scenario(), 'geometric'))[1]
+    assert clean['path_length'] != over['path_length']     # the faults changed the run
+
+
+def over_scenario():
+    """The library's crossing_mover without faults."""
+    from deepc_avoidance.sim.scenario import load_scenario
+    return load_scenario(os.path.join(SCENARIOS, 'crossing_mover.yaml'))

@@ -4,7 +4,8 @@ import dataclasses
 import os
 import random
 
-from deepc_avoidance.sim.faults import FaultSpec, FaultyLink, LinkFaults, Outage, parse_faults
+from deepc_avoidance.sim.faults import (fault_option, FaultSpec, FaultyLink, LinkFaults, Outage,
+                                        overlay_faults, parse_faults)
 from deepc_avoidance.sim.runner import run_offline
 from deepc_avoidance.sim.scenario import load_scenario, parse_scenario, ScenarioError
 import pytest
@@ -121,3 +122,22 @@ def test_same_faults_same_run():
     c = run_offline(dataclasses.replace(scenario, faults=dataclasses.replace(
         scenario.faults, seed=9)), seed=4)
     assert c.fault_counts != a.fault_counts
+
+
+def test_command_line_faults_set_both_links_or_one_and_overlay_keeps_the_rest():
+    raw = fault_option('drop=0.3,jitter=0.2,sonar.duplicate=0.05,outage=45:20,seed=3')
+    assert raw == {'odom': {'drop': 0.3, 'jitter': 0.2},
+                   'sonar': {'drop': 0.3, 'jitter': 0.2, 'duplicate': 0.05},
+                   'sonar_outages': [{'start': 45, 'duration': 20}], 'seed': 3}
+    base = FaultSpec(odom=LinkFaults(delay_s=0.1, drop=0.1), sonar_outages=(Outage(5.0, 1.0),))
+    spec = overlay_faults(base, raw)
+    assert spec.odom == LinkFaults(drop=0.3, delay_s=0.1, jitter_s=0.2)   # delay kept
+    assert spec.sonar == LinkFaults(drop=0.3, jitter_s=0.2, duplicate=0.05)
+    assert spec.sonar_outages == (Outage(5.0, 1.0), Outage(45.0, 20.0)) and spec.seed == 3
+    assert overlay_faults(base, fault_option('reorder=0.1')).seed == base.seed
+    for text, word in (('lose=0.3', 'faults.odom.lose'), ('drop=1', 'faults.odom.drop'),
+                       ('gps.drop=0.1', 'faults.gps.drop'), ('jitter=fast', 'faults.odom.jitter'),
+                       ('outage=45', 'START:DURATION'), ('drop', 'KEY=VALUE'), (' , ', 'no KEY'),
+                       ('seed=-1', 'faults.seed')):
+        with pytest.raises(ValueError, match=word.replace('.', r'\.')):
+            fault_option(text)

@@ -35,6 +35,10 @@ safety zones (Fig. 11 style) and the turn-rate setpoints over time (Fig. 12 styl
 scenario: ``FILE.png`` and ``FILE_turn_rate.png``; several: ``FILE_<scenario>.png`` and
 ``FILE_<scenario>_turn_rate.png``, for at most ``MAX_PLOTTED_SCENARIOS`` scenarios (the first).
 
+``--faults KEY=VALUE,...``: input faults (``deepc_avoidance.sim.faults``) put over every
+scenario's own, e.g. ``--faults drop=0.3,jitter=0.2,duplicate=0.05,reorder=0.05`` (both links;
+``odom.drop=0.3`` one link; ``outage=START:DURATION`` a sonar outage [s]; ``seed=N``).
+
 ``--perf``: compute cost instead of the suite. For 1, 10, 100 and 1000 random static obstacles
 (circles and ellipses at constant density, placed so that no safety zones overlap) the vehicle
 moves among them at cruise speed along the guidance's course (dt 0.1 s, ``PERF_STEPS`` steps) and
@@ -65,6 +69,7 @@ from deepc_avoidance.evaluation.tables import (failure_lines, markdown_table, su
                                                summary_cells, table_cells, text_table)
 from deepc_avoidance.evaluation.tasks import (library_files, run_tasks, suite_tasks,
                                               with_turn_rate)
+from deepc_avoidance.sim.faults import fault_option
 from deepc_avoidance.sim.runner import SENSORS
 from deepc_avoidance.sim.scenario import load_scenario, Scenario, ScenarioError
 from deepc_avoidance.types import BENCHMARK_METHODS
@@ -125,6 +130,11 @@ def build_parser() -> argparse.ArgumentParser:
                         'limit and guidance max_turn_rate), e.g. 0.5 so saturation hides nothing')
     p.add_argument('--max-time', type=positive_float, metavar='S',
                    help='cap every run at S simulated seconds (default: the scenario max_time)')
+    p.add_argument('--faults', metavar='KEY=VALUE,...',
+                   help='input faults over every scenario\'s own: drop, delay [s], jitter [s], '
+                        'duplicate, reorder for both links (odom.KEY / sonar.KEY: one), '
+                        'outage=START:DURATION [s], seed=N; e.g. drop=0.3,jitter=0.2,'
+                        'duplicate=0.05,reorder=0.05')
     p.add_argument('--workers', type=count, default=2, metavar='K',
                    help='worker processes (default 2)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
@@ -200,7 +210,7 @@ def _suite(args: argparse.Namespace, methods: List[str], scenarios: List[Scenari
     plotted = min(len(sources), MAX_PLOTTED_SCENARIOS) if args.plot else 0
     tasks = suite_tasks(sources, methods, turn_rate_radps=args.vehicle_turn_rate,
                         max_time_s=args.max_time, plotted=plotted, traps=args.traps,
-                        sensor=args.sensor, currents=args.currents)
+                        sensor=args.sensor, currents=args.currents, faults=args.fault_map)
     results = run_tasks(tasks, args.workers,
                         progress=None if args.no_progress else _progress_bar)
     rows = [r for r, _ in results]
@@ -249,6 +259,14 @@ def _main(argv: Optional[Sequence[str]]) -> int:
         raise UsageError('--currents needs --random N')
     if args.currents and args.traps:
         raise UsageError('--currents and --traps cannot be combined')
+    args.fault_map = None
+    if args.faults is not None:
+        if args.perf:
+            raise UsageError('--faults and --perf cannot be combined')
+        try:
+            args.fault_map = fault_option(args.faults)
+        except ValueError as e:
+            raise UsageError(f'--faults: {e}') from None
     files = list(args.scenario)
     if not files and args.random is None:
         files = library_files()

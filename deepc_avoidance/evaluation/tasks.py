@@ -16,11 +16,12 @@ import glob
 import multiprocessing
 import os
 import sys
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from deepc_avoidance import scenario_gen
 from deepc_avoidance.evaluation.verdict import as_expected, failure_reason
 from deepc_avoidance.progress import bar, ProgressFactory
+from deepc_avoidance.sim.faults import overlay_faults
 from deepc_avoidance.sim.runner import run_offline
 from deepc_avoidance.sim.scenario import Scenario
 
@@ -54,6 +55,8 @@ class Task:
         None: the scenario's own (``sim.runner.sensor_of``).
     :ivar currents: a seed draws from the currents suite
         (``scenario_gen.generate_current_scenario``).
+    :ivar faults: a ``faults`` mapping put over the scenario's own (``sim.faults.overlay_faults``;
+        ``benchmark --faults``); None: the scenario's faults only.
     """
 
     index: int
@@ -65,6 +68,7 @@ class Task:
     traps: bool = False
     sensor: Optional[str] = None
     currents: bool = False
+    faults: Optional[Mapping[str, Any]] = None
 
 
 Outcome = Tuple[Dict[str, Any], Optional[Dict[str, Any]]]
@@ -122,6 +126,8 @@ def run_task(task: Task) -> Tuple[int, Dict[str, Any], Optional[Dict[str, Any]]]
     else:
         scenario = task.source
     scenario = with_turn_rate(scenario, task.turn_rate_radps)
+    if task.faults:
+        scenario = replace(scenario, faults=overlay_faults(scenario.faults, task.faults))
     method = task.method
     try:
         result = run_offline(scenario, method, seed=seed or 0, max_time_s=task.max_time_s,
@@ -170,15 +176,16 @@ def run_tasks(tasks: Sequence[Task], workers: int, *,
 def suite_tasks(sources: Sequence[Union[Scenario, int]], methods: Sequence[str], *,
                 turn_rate_radps: Optional[float] = None, max_time_s: Optional[float] = None,
                 plotted: int = 0, traps: bool = False,
-                sensor: Optional[str] = None, currents: bool = False) -> List[Task]:
+                sensor: Optional[str] = None, currents: bool = False,
+                faults: Optional[Mapping[str, Any]] = None) -> List[Task]:
     """Return the tasks of every (source, method) pair; the first ``plotted`` keep paths.
 
     ``traps``: the seeds among the sources draw dead ends instead of ordinary scenarios;
-    ``currents``: they draw from the currents suite.
+    ``currents``: they draw from the currents suite; ``faults``: put over every scenario's.
     """
     tasks: List[Task] = []
     for si, src in enumerate(sources):
         for m in methods:
             tasks.append(Task(len(tasks), src, m, turn_rate_radps, max_time_s, si < plotted,
-                              traps, sensor, currents))
+                              traps, sensor, currents, faults))
     return tasks

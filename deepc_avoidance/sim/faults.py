@@ -17,15 +17,20 @@ The scenario key (an addition to the contract's scenario format)::
 
 Probabilities are in 0 .. 1 (drop below 1), times in seconds (>= 0). Unknown keys are an error
 naming the key.
+
+On the command line (``benchmark --faults``) the same keys as ``KEY=VALUE`` pairs separated by
+commas (``fault_option``): a link key alone sets both links (``drop=0.3``), ``odom.KEY`` or
+``sonar.KEY`` one link, ``seed=N`` the seed offset and ``outage=START:DURATION`` a sonar outage
+[s]; ``overlay_faults`` puts them over a scenario's own faults.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import heapq
 import math
 import random
-from typing import Any, Callable, List, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
 
 @dataclass(frozen=True)
@@ -148,6 +153,73 @@ def parse_faults(raw: Any) -> FaultSpec:
     return FaultSpec(odom=_link(raw.get('odom', {}), 'faults.odom'),
                      sonar=_link(raw.get('sonar', {}), 'faults.sonar'),
                      sonar_outages=tuple(outages), seed=int(seed))
+
+
+def _option_value(text: str, where: str) -> Any:
+    try:
+        return int(text) if text.strip().lstrip('+').isdigit() else float(text)
+    except ValueError:
+        raise ValueError(f'{where} must be a number, got {text!r}') from None
+
+
+def fault_option(text: str) -> Dict[str, Any]:
+    """
+    Return the ``faults`` mapping of a command-line spec such as ``drop=0.3,jitter=0.2``.
+
+    ``KEY=VALUE`` pairs separated by commas: a link key (``drop``, ``delay``, ``jitter``,
+    ``duplicate``, ``reorder``) sets both links, ``odom.KEY`` / ``sonar.KEY`` one of them,
+    ``seed=N`` the seed offset, ``outage=START:DURATION`` [s] adds a sonar outage (repeatable).
+    The mapping is checked by ``parse_faults``.
+
+    :raises ValueError: a malformed pair, an unknown key or a bad value (the message names it).
+    """
+    raw: Dict[str, Any] = {}
+    pairs = [item.strip() for item in str(text).split(',') if item.strip()]
+    if not pairs:
+        raise ValueError('faults: no KEY=VALUE given')
+    for item in pairs:
+        key, sep, value = item.partition('=')
+        key, value = key.strip(), value.strip()
+        if not sep or not key or not value:
+            raise ValueError(f'faults: expected KEY=VALUE, got {item!r}')
+        if key == 'seed':
+            raw['seed'] = _option_value(value, 'faults.seed')
+        elif key == 'outage':
+            start, colon, duration = value.partition(':')
+            if not colon:
+                raise ValueError(f'faults: outage must be START:DURATION [s], got {value!r}')
+            raw.setdefault('sonar_outages', []).append(
+                {'start': _option_value(start, 'faults.outage start'),
+                 'duration': _option_value(duration, 'faults.outage duration')})
+        else:
+            link, dot, name = key.rpartition('.')
+            links = (link,) if dot else ('odom', 'sonar')
+            for one in links:
+                if one not in ('odom', 'sonar'):
+                    raise ValueError(f'unknown key faults.{key} (a link is odom or sonar)')
+                raw.setdefault(one, {})[name] = _option_value(value, f'faults.{one}.{name}')
+    parse_faults(raw)
+    return raw
+
+
+def overlay_faults(base: FaultSpec, raw: Mapping[str, Any]) -> FaultSpec:
+    """
+    Return ``base`` with the faults of the mapping ``raw`` put over it.
+
+    The link values ``raw`` sets replace those of ``base`` (the others are kept), its sonar
+    outages are added to those of ``base``, its ``seed`` (if set) replaces that of ``base``.
+
+    :raises ValueError: ``raw`` is not a valid ``faults`` mapping (``parse_faults``).
+    """
+    extra = parse_faults(raw)
+
+    def link(old: LinkFaults, new: LinkFaults, given: Mapping[str, Any]) -> LinkFaults:
+        return replace(old, **{_LINK_KEYS[k]: getattr(new, _LINK_KEYS[k]) for k in given})
+
+    return FaultSpec(odom=link(base.odom, extra.odom, raw.get('odom', {})),
+                     sonar=link(base.sonar, extra.sonar, raw.get('sonar', {})),
+                     sonar_outages=base.sonar_outages + extra.sonar_outages,
+                     seed=extra.seed if 'seed' in raw else base.seed)
 
 
 class FaultyLink:
