@@ -183,6 +183,6 @@ def test_faults_option_flies_the_same_run_as_the_scenario_with_those_faults(tmp_
 
 
 def over_scenario():
-    """The library's crossing_mover without faults."""
+    """Return the library's crossing_mover (no faults)."""
     from deepc_avoidance.sim.scenario import load_scenario
     return load_scenario(os.path.join(SCENARIOS, 'crossing_mover.yaml'))
