@@ -132,8 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='cap every run at S simulated seconds (default: the scenario max_time)')
     p.add_argument('--faults', metavar='KEY=VALUE,...',
                    help='input faults over those of every scenario: drop, delay [s], '
-                        'jitter [s], duplicate, reorder for both links (odom.KEY / sonar.KEY: one), '
-                        'outage=START:DURATION [s], seed=N; e.g. drop=0.3,jitter=0.2,'
+                        'jitter [s], duplicate, reorder for both links (odom.KEY / sonar.KEY: '
+                        'one), outage=START:DURATION [s], seed=N; e.g. drop=0.3,jitter=0.2,'
                         'duplicate=0.05,reorder=0.05')
     p.add_argument('--workers', type=count, default=2, metavar='K',
                    help='worker processes (default 2)')
