@@ -249,6 +249,11 @@ class Soak:
                                       f'first scenario (the soak keeps one guidance_node)')
             for transition in RESET_TRANSITIONS:
                 self._transition(transition)
+            # diagnostics the activation published (stamped with the previous run's end) may
+            # arrive after the answer: take them now, as the reset's, before the next run
+            end = time.monotonic() + 0.3
+            while time.monotonic() < end:
+                self._spin(0.05)
         path = os.path.join(self.workdir, 'scenario.yaml')
         with open(path, 'w', encoding='utf-8') as f:
             yaml.safe_dump(raw, f)
