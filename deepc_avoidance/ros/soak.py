@@ -32,6 +32,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 import yaml
 
 from .supervisor import (_last_line, _stop, ClosedLoopError, guidance_command, PACKAGE_ROOT,
@@ -166,7 +167,9 @@ class Soak:
         self.wall_start = time.monotonic()
         self.failure: Optional[str] = None
         self.context = Context()
-        rclpy.init(context=self.context)
+        # no rclpy SIGINT handler: Ctrl-C must raise KeyboardInterrupt here, so that the soak
+        # stops with the figures so far (rclpy's handler only shuts the context down)
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.monitor = SoakMonitor(self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.monitor)
