@@ -104,14 +104,14 @@ def test_two_scenarios_back_to_back_through_one_guidance_node(tmp_path):
     report = tmp_path / 'soak.json'
     env = dict(os.environ, ROS_DOMAIN_ID='66', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env['PYTHONPATH'] = ROOT + os.pathsep + env.get('PYTHONPATH', '')
-    proc = subprocess.run([sys.executable, '-m', 'deepc_avoidance.cli.soak', '--hours', '0.07',
+    proc = subprocess.run([sys.executable, '-m', 'deepc_avoidance.cli.soak', '--hours', '0.1',
                            '--warmup-hours', '0.02', '--sample-period', '0.5',
                            '--json', str(report)], cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=300.0)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     rep = json.loads(report.read_text())
     assert rep['runs'] >= 2 and rep['reached'] == rep['runs'] and rep['collisions'] == 0
-    assert rep['simulated_h'] >= 0.07 and rep['failure'] is None
+    assert rep['simulated_h'] >= 0.1 and rep['failure'] is None
     guidance = rep['nodes']['guidance_node']
     assert guidance['samples'] > 5 and guidance['after_warmup_mib'] is not None
     assert rep['step_samples'] > 200 and rep['step_time']['first']['p99_us'] > 0.0
