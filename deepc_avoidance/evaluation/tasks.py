@@ -23,11 +23,13 @@ import functools
 import glob
 import logging
 import os
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Union
+from typing import (Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple,
+                    Union)
 
 from deepc_avoidance import scenario_gen
 from deepc_avoidance.evaluation.verdict import as_expected, failure_reason
 from deepc_avoidance.progress import bar, ProgressFactory
+from deepc_avoidance.sim.faults import overlay_faults
 from deepc_avoidance.sim.runner import run_offline, sensor_of
 from deepc_avoidance.sim.scenario import Scenario
 
@@ -68,6 +70,8 @@ class Task:
         (``scenario_gen.generate_current_scenario``).
     :ivar params: guidance_node parameter values by name (``sim.runner.run_offline``
         ``params``), as sorted (name, value) pairs; () for none.
+    :ivar faults: a ``faults`` mapping put over the scenario's own (``sim.faults.overlay_faults``;
+        ``benchmark --faults``); None: the scenario's faults only.
     """
 
     index: int
@@ -80,6 +84,7 @@ class Task:
     sensor: Optional[str] = None
     currents: bool = False
     params: Tuple[Tuple[str, Any], ...] = ()
+    faults: Optional[Mapping[str, Any]] = None
 
 
 def task_id(task: Task) -> Dict[str, Any]:
@@ -87,13 +92,14 @@ def task_id(task: Task) -> Dict[str, Any]:
     Return what identifies a task across runs (JSON-ready; the ``task`` of a ``--rows`` line).
 
     Scenario name (files) or seed and generator (random scenarios, ``scenario``: None),
-    method, parameter overrides, and the sensor, turn-rate and time caps as requested (None:
-    the scenario's own).
+    method, parameter overrides, and the sensor, turn-rate and time caps and the faults as
+    requested (None: the scenario's own).
     """
     seed = task.source if isinstance(task.source, int) else None
     return {'scenario': None if seed is not None else task.source.name, 'seed': seed,
             'traps': bool(task.traps) if seed is not None else False,
             **({'currents': True} if seed is not None and task.currents else {}),
+            **({'faults': dict(task.faults)} if task.faults else {}),
             'method': task.method,
             'params': dict(task.params), 'sensor': task.sensor,
             'turn_rate': task.turn_rate_radps, 'max_time': task.max_time_s}
@@ -165,6 +171,8 @@ def run_task(task: Task) -> Tuple[int, Dict[str, Any], Optional[Dict[str, Any]]]
     """
     scenario, seed = _scenario_of(task)
     scenario = with_turn_rate(scenario, task.turn_rate_radps)
+    if task.faults:
+        scenario = replace(scenario, faults=overlay_faults(scenario.faults, task.faults))
     method = task.method
     params = dict(task.params)
     try:
@@ -316,13 +324,14 @@ def suite_tasks(sources: Sequence[Union[Scenario, int]], methods: Sequence[str],
                 turn_rate_radps: Optional[float] = None, max_time_s: Optional[float] = None,
                 plotted: int = 0, traps: bool = False, sensor: Optional[str] = None,
                 configurations: Sequence[Dict[str, Any]] = ({},),
-                currents: bool = False) -> List[Task]:
+                currents: bool = False,
+                faults: Optional[Mapping[str, Any]] = None) -> List[Task]:
     """Return the tasks of every (source, configuration, method).
 
     The first ``plotted`` sources keep their paths.
 
     ``traps``: the seeds among the sources draw dead ends instead of ordinary scenarios;
-    ``currents``: they draw from the currents suite.
+    ``currents``: they draw from the currents suite; ``faults``: put over every scenario's.
     ``configurations``: guidance_node parameter overrides (by name) to run each pair with.
     """
     tasks: List[Task] = []
@@ -331,5 +340,5 @@ def suite_tasks(sources: Sequence[Union[Scenario, int]], methods: Sequence[str],
             params = tuple(sorted(config.items()))
             for m in methods:
                 tasks.append(Task(len(tasks), src, m, turn_rate_radps, max_time_s,
-                                  si < plotted, traps, sensor, currents, params))
+                                  si < plotted, traps, sensor, currents, params, faults))
     return tasks
