@@ -28,7 +28,6 @@ PERCEPTION_DEFECT = ('finding: the raw-scan perception gives the long walls spur
                      'seam (KNOWN DEFECT in the scenario description)')
 DIPOLE_BASELINE = 'finding: the dipole baseline (paper §2.1) collides here'
 KNOWN_MISSES = {
-    ('scan_trap_u140', 'geometric'): PERCEPTION_DEFECT,
     ('scan_trap_u140', 'geometric_2005'): PERCEPTION_DEFECT,
     ('scan_trap_u140', 'dipole'): PERCEPTION_DEFECT,
     ('symmetric_axis', 'dipole'): DIPOLE_BASELINE + ' (the symmetric case: on the axis)',

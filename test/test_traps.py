@@ -85,10 +85,12 @@ def test_generated_traps_are_flown_without_collision(seed):
     assert row['reached'] and not row['collision'], row
 
 
-@pytest.mark.xfail(strict=True, reason='known defect (issue 17/19): the raw-scan perception '
-                   'gives the long walls spurious speeds, so the U is not taken as a static '
-                   'group and is left through a corner seam (clearance -3.0 m)')
 def test_the_u_seen_by_raw_scans_is_left_without_collision():
+    # Collided (-3.0 m, through a corner seam) until the raw-scan tracks were stamped with
+    # their latest hit (perception/tracks.py) on top of the walls kept for every opened group:
+    # measured at the merge, clearance 27.2 m, turned back by the mouth (path 1202 m). The
+    # perception still gives the long walls spurious speeds (issue 17); geometric_2005 and the
+    # dipole still leave through the seam (test_scenario_library_flights KNOWN_MISSES).
     s = load_scenario(os.path.join(SCENARIOS, 'scan_trap_u140.yaml'))
     row = run_offline(s, 'geometric').row
     assert not row['collision'] and row['reached'], row
