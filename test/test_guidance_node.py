@@ -692,21 +692,19 @@ class TestGuidanceNodeSimTime:
         assert int(values['rejected: no_clock']) >= 2          # odometry and the early rock
         # guidance/markers draws the zone after deformation and shaping. Eqs. (7)-(9) for a
         # circle: v_rel = |v_res| / v_cruise = 0.5, a = R (1 + v_rel) = 32.4 m along x,
-        # b = R sqrt(1 + v_rel) = 26.45 m, centre 100 - R v_rel = 89.2 m; then flyable under
-        # the 1 m/s current: rho_min(c) = (v + |c|)^2 / (v r_design) = 45 m > a, so a circle
-        # of 45 m about the deformed centre (METHOD, zones.shape_flyable).
+        # b = R sqrt(1 + v_rel) = 26.45 m, centre 100 - R v_rel = 89.2 m; already flyable:
+        # b^2 / a = R = 21.6 m >= rho_min = 20 m (METHOD, zones.shape_flyable).
         # (zones are redrawn when they change and every 5 s of sim time, which a loaded
         # machine makes longer in wall time: wait up to 30 s)
         h.spin(30.0, odom=pose, until=lambda: _latest(h, 'safety_zones') is not None)
         zone = _latest(h, 'safety_zones')
         assert zone is not None, 'no safety_zones marker'
         xs, ys = [p.x for p in zone.points], [p.y for p in zone.points]
-        centre_x = 100.0 - (10.0 + 2.0 * 5.8) * 0.5
-        rho_c = (2.0 + 1.0) ** 2 / (2.0 * 0.1)
-        assert (min(xs), max(xs)) == (pytest.approx(centre_x - rho_c, abs=1e-3),
-                                      pytest.approx(centre_x + rho_c, abs=1e-3))
-        assert (min(ys), max(ys)) == (pytest.approx(-rho_c, abs=1e-3),
-                                      pytest.approx(rho_c, abs=1e-3))
+        radius = 10.0 + 2.0 * 5.8
+        centre_x, a, b = 100.0 - radius * 0.5, radius * 1.5, radius * math.sqrt(1.5)
+        assert (min(xs), max(xs)) == (pytest.approx(centre_x - a, abs=1e-3),
+                                      pytest.approx(centre_x + a, abs=1e-3))
+        assert (min(ys), max(ys)) == (pytest.approx(-b, abs=1e-3), pytest.approx(b, abs=1e-3))
         # A goal inside that zone: the loiter circle is drawn (ns goal_loiter), radius
         # cruise_speed / design_turn_rate = 20 m, and named in the diagnostics.
         h.got['markers'].clear()

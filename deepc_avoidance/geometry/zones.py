@@ -124,24 +124,6 @@ def deform(zone: SafetyZone, v_obst: Tuple[float, float], v_current: Tuple[float
     return grown
 
 
-def flyable_radius_m(params: GuidanceParams, current_xy: Tuple[float, float]) -> float:
-    """Smallest boundary curvature radius [m] that keeps r at the design rate in the current.
-
-    The course of ``geometric`` holds the track over ground on G (guidance.core: the drift
-    angle psi = gamma - asin(G x c / v)). Along a boundary arc of curvature radius rho the
-    track turns at |v_g| / rho and the heading at d psi / d gamma times that, whose largest
-    value over all directions is (v + |c|)^2 / (v rho), with the current along the track
-    (docs/METHOD.md, "Flyable in a current"). So rho >= (v + |c|)^2 / (v r_design); with no
-    current this is ``params.min_curvature_radius_m`` = v / r_design.
-    """
-    rho = params.min_curvature_radius_m
-    v = params.cruise_speed_mps
-    c = math.hypot(current_xy[0], current_xy[1])
-    if v <= 0.0 or not math.isfinite(c):
-        return rho
-    return rho * (1.0 + min(c, v) / v) ** 2
-
-
 def shape_flyable(zone: SafetyZone, rho_min_m: float) -> SafetyZone:
     """Enlarge a zone until its smallest boundary curvature radius b^2 / a >= rho_min_m."""
     a, b = zone.a_m, zone.b_m
@@ -295,7 +277,7 @@ class ZoneBuilder:
         """Return the safety zones for the guidance (see module docstring for the steps)."""
         margin = params.safety_margin_m
         flyable = params.method == 'geometric'
-        rho_min = flyable_radius_m(params, current_xy)
+        rho_min = params.min_curvature_radius_m
         zones: List[SafetyZone] = []
         single: Dict[Tuple[Any, ...], SafetyZone] = {}
         for ob in obstacles:

@@ -27,7 +27,7 @@ from typing import Dict, Optional, Sequence, Tuple
 
 from deepc_avoidance.geometry.zones import radial_distance
 from deepc_avoidance.types import (GuidanceOutput, GuidanceParams, Obstacle, SafetyZone,
-                                   VehicleState, wrap_angle)
+                                   VehicleState)
 import numpy as np
 
 from .evaluator import FieldEvaluator
@@ -40,9 +40,6 @@ from .zone_cache import ZoneCache
 
 FD_STEP_M = 0.5
 """Half step [m] of the central difference for the turn rate along the motion."""
-
-MAX_DRIFT_SIN = 0.9
-"""The drift angle is limited to asin(0.9) = 64 deg (a current near the cruise speed across G)."""
 
 GOAL_MOVED_M = 1.0
 """A goal that moves by more than this [m] clears the passing sides, loiter and dead ends."""
@@ -217,36 +214,16 @@ class Guidance:
                                       p.vehicle_length_m) + out[2:]
 
         gx, gy, sector, m, d_m = evaluate(px, py)
-        heading_of = self._heading_of(c.current)
-        r_raw = self._turn_rate(evaluate, heading_of, px, py, gx, gy, math.hypot(vx, vy))
+        r_raw = self._turn_rate(evaluate, px, py, gx, gy, math.hypot(vx, vy))
         r = min(max(r_raw, -p.max_turn_rate_radps), p.max_turn_rate_radps)
         active = ev.zones[m].key if m >= 0 else None
-        course = self._latch.course(heading_of(gx, gy), float(state.yaw_rad), px, py,
+        course = self._latch.course(math.atan2(gy, gx), float(state.yaw_rad), px, py,
                                     c.leaves()[1], p)
         return GuidanceOutput((gx, gy), course, float(r), float(r_raw), sector,
                               d_m < 0.0, goal_zone, active, dist_goal)
 
-    def _heading_of(self, current: Tuple[float, float]):
-        """Return the map from a unit gradient to the course setpoint [rad].
-
-        ``geometric``: the heading whose water velocity (cruise speed) plus the current lies
-        along G, so that the track over ground follows the gradient line (drift angle
-        -asin(G x c / v)); the other methods publish the direction of G itself (§2, as
-        published).
-        """
-        p = self._params
-        cx, cy = current
-        v = p.cruise_speed_mps
-        if p.method != 'geometric' or (cx == 0.0 and cy == 0.0) or v <= 0.0:
-            return lambda gx, gy: math.atan2(gy, gx)
-
-        def heading(gx: float, gy: float) -> float:
-            s = (gx * cy - gy * cx) / v
-            return math.atan2(gy, gx) - math.asin(min(max(s, -MAX_DRIFT_SIN), MAX_DRIFT_SIN))
-        return heading
-
     @staticmethod
-    def _turn_rate(evaluate, heading_of, px: float, py: float, gx: float, gy: float,
+    def _turn_rate(evaluate, px: float, py: float, gx: float, gy: float,
                    speed: float) -> float:
         """Return r [rad/s] before saturation: |v| d psi / ds along the gradient line."""
         if speed <= 1e-6:
@@ -256,7 +233,7 @@ class Guidance:
         h = FD_STEP_M
         ax, ay, _, _, _ = evaluate(px + h * gx, py + h * gy)
         bx, by, _, _, _ = evaluate(px - h * gx, py - h * gy)
-        dpsi = wrap_angle(heading_of(ax, ay) - heading_of(bx, by))
+        dpsi = math.atan2(bx * ay - by * ax, bx * ax + by * ay)
         return dpsi / (2.0 * h) * speed
 
     def _track_goal(self, goal: Tuple[float, float], px: float, py: float) -> None:

@@ -12,11 +12,7 @@ import math
 from typing import Any, Dict, List, Optional, Tuple
 
 from deepc_avoidance.bag import BagReader, OUTPUT_ROLES, stamp_ns
-from deepc_avoidance.guidance.core import MAX_DRIFT_SIN
 from deepc_avoidance.types import wrap_angle
-
-MAX_DRIFT_RAD = math.asin(MAX_DRIFT_SIN)
-"""The largest angle [rad] between a published course and the gradient (outside a reversal)."""
 
 
 @dataclass
@@ -48,9 +44,8 @@ def pair_outputs(records: List[Recorded], role: str,
     The node publishes the four outputs of a tick one after the other, so the k-th message of a
     topic belongs to the (k + offset)-th gradient, where the offset counts messages the
     recorder lost on one topic but not the other (at discovery). The offset is the one that
-    pairs the most messages consistently: log times within ``max_gap_ns``, the course within
-    the drift angle of the direction of the gradient, the cmd_vel stamped with the gradient's
-    odometry stamp.
+    pairs the most messages consistently: log times within ``max_gap_ns``, the course equal to
+    the direction of the gradient, the cmd_vel stamped with the gradient's odometry stamp.
     """
     n, m = len(records), len(messages)
     if not n or not m:
@@ -62,10 +57,8 @@ def pair_outputs(records: List[Recorded], role: str,
         if abs(rec.log_ns - log_ns) > max_gap_ns:
             return False
         if role == 'course':
-            # the direction of the gradient, or off it by at most geometric's drift angle
-            # in a current (guidance.core: psi = gamma - asin(G x c / v), |asin| <= MAX_DRIFT)
             direction = math.atan2(rec.gradient_xy[1], rec.gradient_xy[0])
-            return abs(wrap_angle(value[0] - direction)) <= MAX_DRIFT_RAD + 1e-6
+            return abs(wrap_angle(value[0] - direction)) <= 1e-6
         if role == 'cmd_vel':
             return int(value[2]) == 0 or abs(int(value[2]) - rec.odom_stamp_ns) <= 1000
         return True
