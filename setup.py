@@ -37,6 +37,7 @@ setup(
             'benchmark = deepc_avoidance.cli.benchmark:main',
             'field = deepc_avoidance.cli.field:main',
             'sonar_obstacles = deepc_avoidance.ros.sonar_obstacles_node:main',
+            'node_load = deepc_avoidance.cli.node_load:main',
         ],
     },
 )

@@ -372,9 +372,12 @@ def line_fit(history: History, min_span_s: float,
     if n < MIN_VELOCITY_SAMPLES or history[-1][0] - history[0][0] < min_span_s:
         return None
     t0 = history[-1][0]
-    mean_t = sum(h[0] - t0 for h in history) / n
-    mean_x = sum(h[1] for h in history) / n
-    mean_y = sum(h[2] for h in history) / n
+    sum_t = sum_x = sum_y = 0.0                 # in history order, as sum() adds them
+    for t, x, y in history:
+        sum_t += t - t0
+        sum_x += x
+        sum_y += y
+    mean_t, mean_x, mean_y = sum_t / n, sum_x / n, sum_y / n
     stt = sxt = syt = 0.0
     for t, x, y in history:
         dt = t - t0 - mean_t

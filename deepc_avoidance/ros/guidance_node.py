@@ -28,6 +28,7 @@ Lifecycle (rclpy ``LifecycleNode``, ``ros2 lifecycle set|get``):
 
 from __future__ import annotations
 
+import gc
 import sys
 import time
 from typing import Any, Dict, List, Optional, Tuple
@@ -171,6 +172,7 @@ class GuidanceNode(LifecycleNode):
         self._zones_drawn_s: Optional[float] = None
         self._drawn_zones: tuple = ()
         self._loiter_drawn = False
+        self._marker_listeners = 0
         self._drawn_key: Tuple[str, float] = ('', 0.0)
         self._rejected_total = 0
 
@@ -412,6 +414,14 @@ class GuidanceNode(LifecycleNode):
         if self._last_markers_s is not None and 0.0 <= now_s - self._last_markers_s < 1.0 / rate:
             return
         self._last_markers_s = now_s
+        # Nobody listens: nothing is built or serialised. A new listener gets the zones drawn
+        # from scratch (DELETEALL first) at once.
+        listeners = self.pub_markers.get_subscription_count()
+        if listeners > self._marker_listeners:
+            self._zones_drawn_s = None
+        self._marker_listeners = listeners
+        if listeners == 0:
+            return
         p = self.session.params
         goal = self.session.goal
         zones = self.session.zones
@@ -493,6 +503,10 @@ exits 0 [s]."""
 def _spin(node: GuidanceNode) -> int:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    # The modules, the node and its session are built: the collector need not scan them again
+    # (a full collection walks every object, ~0.5 M after numpy, scipy and rclpy are imported).
+    gc.collect()
+    gc.freeze()
     while rclpy.ok() and not node.finalized:
         executor.spin_once(timeout_sec=0.5)
     end = time.monotonic() + FINALIZED_LINGER_S
