@@ -501,6 +501,35 @@ class TestGuidanceNode:
                 assert min(ys) - 1e-6 <= p.y <= max(ys) + 1e-6
         assert by_ns['gradient'][0].type == Marker.ARROW
 
+    def test_10b_a_new_marker_listener_gets_the_zones_drawn_at_once(self):
+        # Markers are built only for listeners; one that joins (its own participant, as RViz
+        # would be) while the zones stay unchanged gets them drawn from scratch (DELETEALL
+        # first) at the first markers publication after the node sees it matched (one may
+        # pass between the match and the count), not ZONES_REDRAW_S later.
+        h = self.h
+        h.spin(1.0, odom=(0.0, 1.0, 0.0, 2.0))
+        context = Context()
+        rclpy.init(context=context, domain_id=17)
+        node = rclpy.create_node('late_marker_listener', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        late = []
+        node.create_subscription(MarkerArray, 'guidance/markers', late.append,
+                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        try:
+            end = time.monotonic() + 10.0
+            while len(late) < 2 and time.monotonic() < end:
+                h.spin(0.1, odom=(0.0, 1.0, 0.0, 2.0))
+                executor.spin_once(timeout_sec=0.05)
+            assert len(late) >= 2, h.output()
+            full = [m for m in late[:2] if m.markers[0].action == Marker.DELETEALL]
+            assert full, [m.markers[0].ns for m in late[:2]]
+            assert {'merged_zones', 'member_zones'} <= {m.ns for m in full[0].markers}
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.shutdown(context=context)
+
     def test_11_refused_parameters_keep_the_old_value_and_good_ones_apply(self):
         self.world(marker(self.h.now_s(), 'sonar', 1, 100.0, 0.0, 20.0))
         pose = (0.0, 3.0, 0.0, 2.0)
