@@ -39,3 +39,5 @@
     autostart: true               # configure + activate at start (false: wait in unconfigured)
     goal_durability: volatile     # goal_pose subscription; transient_local also gets the last
                                   #   goal of a transient_local (latched) publisher at (re)start
+    executor: events              # rclpy executor (taken at start): events (C++ dispatch, the
+                                  #   CPU floor) or single_threaded

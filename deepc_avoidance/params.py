@@ -51,6 +51,9 @@ class Param:
     choices: Tuple[str, ...] = ()
 
 
+EXECUTORS = ('events', 'single_threaded')
+"""Accepted values of guidance_node's ``executor`` (the rclpy executor of the process)."""
+
 GOAL_DURABILITIES = ('volatile', 'transient_local')
 """Accepted values of guidance_node's ``goal_durability`` (the goal_pose subscription QoS)."""
 
@@ -111,6 +114,10 @@ GUIDANCE_NODE: Tuple[Param, ...] = (
     Param('goal_durability', 'volatile', 'QoS durability of the goal_pose subscription: '
           'volatile, or transient_local to get the last goal of a transient_local publisher '
           'back after a (re)start (taken at configure)', choices=GOAL_DURABILITIES),
+    Param('executor', 'events', 'rclpy executor of the process (taken at start): events '
+          '(rclpy.experimental.EventsExecutor, dispatch in C++: the CPU floor of a small '
+          'vehicle computer) or single_threaded (rclpy SingleThreadedExecutor)',
+          choices=EXECUTORS),
 )
 """Parameters of guidance_node (INTERFACE.md), in declaration and ``--help`` order."""
 

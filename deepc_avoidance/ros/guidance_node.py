@@ -500,8 +500,26 @@ FINALIZED_LINGER_S = 0.3
 exits 0 [s]."""
 
 
+def make_executor(name: str) -> Any:
+    """
+    Return the rclpy executor ``name`` (``deepc_avoidance.params.EXECUTORS``).
+
+    ``events``: ``rclpy.experimental.EventsExecutor`` (waits and dispatches in C++; the
+    SingleThreadedExecutor rebuilds its wait set in Python on every wake-up, which under the
+    issue-11 load costs more than the guidance itself); ``single_threaded`` or an rclpy
+    without the events executor: ``SingleThreadedExecutor``.
+    """
+    if name == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            return SingleThreadedExecutor()
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
 def _spin(node: GuidanceNode) -> int:
-    executor = SingleThreadedExecutor()
+    executor = make_executor(str(node.get_parameter('executor').value))
     executor.add_node(node)
     # The modules, the node and its session are built: the collector need not scan them again
     # (a full collection walks every object, ~0.5 M after numpy, scipy and rclpy are imported).

@@ -27,6 +27,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import LifecycleNode
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
@@ -120,12 +121,11 @@ class LoadPublisher(Node):
         self._publish('goal_pose', msg)
 
 
-class BareNode(Node):
-    """guidance_node's I/O without its computation (the rclpy floor)."""
+class _BareIO:
+    """guidance_node's I/O without its computation (the rclpy floor), on any node class."""
 
-    def __init__(self) -> None:
+    def _setup(self) -> None:
         """Create guidance_node's subscriptions, publishers and timers."""
-        super().__init__('bare_node')
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self._odom_stamp = Time()
         self.create_subscription(Odometry, 'odom', self._on_odom, qos_profile_sensor_data)
@@ -183,6 +183,24 @@ class BareNode(Node):
         self.pub_diagnostics.publish(self.diagnostics)
 
 
+class BareNode(_BareIO, Node):
+    """The bare node: a plain rclpy Node."""
+
+    def __init__(self) -> None:
+        """Create the node and guidance_node's I/O."""
+        Node.__init__(self, 'bare_node')
+        self._setup()
+
+
+class BareLifecycleNode(_BareIO, LifecycleNode):
+    """The bare node as an (unconfigured) rclpy LifecycleNode: the lifecycle services too."""
+
+    def __init__(self) -> None:
+        """Create the node, its lifecycle services and guidance_node's I/O."""
+        LifecycleNode.__init__(self, 'bare_node')
+        self._setup()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the helper processes."""
     p = argparse.ArgumentParser(prog='load_nodes', description=(
@@ -191,7 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
     pub = sub.add_parser('publisher', help='publish the load into each namespace')
     pub.add_argument('--layout', choices=L.LAYOUTS, required=True)
     pub.add_argument('--namespaces', nargs='+', required=True, metavar='NS')
-    sub.add_parser('bare', help='the bare rclpy node (guidance_node I/O, no computation)')
+    bare = sub.add_parser('bare', help='the bare rclpy node (guidance_node I/O, no computation)')
+    bare.add_argument('--lifecycle', action='store_true',
+                      help='an rclpy LifecycleNode (with its services) instead of a plain Node')
     return p
 
 
@@ -203,8 +223,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     rclpy.init(args=argv)
     node: Any = None
     try:
-        node = LoadPublisher(args.layout, args.namespaces) if args.role == 'publisher' \
-            else BareNode()
+        if args.role == 'publisher':
+            node = LoadPublisher(args.layout, args.namespaces)
+        else:
+            node = BareLifecycleNode() if args.lifecycle else BareNode()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
