@@ -14,12 +14,11 @@ import subprocess
 import sys
 import time
 
-import pytest
-
 from deepc_avoidance.evaluation import node_load as L
 from deepc_avoidance.geometry.zones import ZoneBuilder
 from deepc_avoidance.params import GUIDANCE_NODE, session_params
 from deepc_avoidance.types import Obstacle
+import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
