@@ -38,6 +38,7 @@ setup(
             'field = deepc_avoidance.cli.field:main',
             'sonar_obstacles = deepc_avoidance.ros.sonar_obstacles_node:main',
             'soak = deepc_avoidance.cli.soak:main',
+            'node_load = deepc_avoidance.cli.node_load:main',
         ],
     },
 )
