@@ -586,7 +586,7 @@ class TestGuidanceNode:
         h = self.h
         h.spin(1.0, odom=(0.0, 1.0, 0.0, 2.0))
         context = Context()
-        rclpy.init(context=context, domain_id=17)
+        rclpy.init(context=context, domain_id=h.domain_id)
         node = rclpy.create_node('late_marker_listener', context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
