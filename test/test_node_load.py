@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 
+from dds_domain import claim_domain
 from deepc_avoidance.evaluation import node_load as L
 from deepc_avoidance.geometry.zones import ZoneBuilder
 from deepc_avoidance.params import GUIDANCE_NODE, session_params
@@ -22,7 +23,7 @@ import pytest
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-DOMAIN_ID = 88
+DOMAIN_ID = claim_domain()      # held for the life of the test process (dds_domain)
 
 
 def _zones(layout):

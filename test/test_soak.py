@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+from dds_domain import claim_domain
 from deepc_avoidance.cli import soak as soak_cli
 from deepc_avoidance.evaluation import soak
 import pytest
@@ -102,7 +103,8 @@ def test_two_scenarios_back_to_back_through_one_guidance_node(tmp_path):
     pytest.importorskip('rclpy')
     import json
     report = tmp_path / 'soak.json'
-    env = dict(os.environ, ROS_DOMAIN_ID='66', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(claim_domain()),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     env['PYTHONPATH'] = ROOT + os.pathsep + env.get('PYTHONPATH', '')
     proc = subprocess.run([sys.executable, '-m', 'deepc_avoidance.cli.soak', '--hours', '0.1',
                            '--warmup-hours', '0.02', '--sample-period', '0.5',
