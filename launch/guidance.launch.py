@@ -20,37 +20,19 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
-_BOOLEANS = {'true': True, '1': True, 'yes': True, 'false': False, '0': False, 'no': False}
-_DURABILITIES = ('volatile', 'transient_local')  # = deepc_avoidance.params.GOAL_DURABILITIES
-
-
-def _boolean(name: str, text: str) -> bool:
-    """Return a launch argument's truth value, or refuse it naming the argument."""
-    value = _BOOLEANS.get(text.strip().lower())
-    if value is None:
-        raise ValueError(f'{name} must be true or false, got {text!r}')
-    return value
-
 
 def _node(context, *args, **kwargs):
     """Build guidance_node from the evaluated arguments."""
+    from deepc_avoidance import launch_args
+
     def arg(name: str) -> str:
         return LaunchConfiguration(name).perform(context)
 
-    respawn = _boolean('respawn', arg('respawn'))
-    try:
-        delay = float(arg('respawn_delay'))
-    except ValueError:
-        delay = -1.0
-    if not delay >= 0.0:
-        raise ValueError(f'respawn_delay must be a number >= 0, got {arg("respawn_delay")!r}')
-    overrides = {'use_sim_time': _boolean('use_sim_time', arg('use_sim_time')),
-                 'autostart': _boolean('autostart', arg('autostart'))}
-    durability = arg('goal_durability')
+    respawn, delay = launch_args.respawn(arg('respawn'), arg('respawn_delay'))
+    overrides = {'use_sim_time': launch_args.boolean('use_sim_time', arg('use_sim_time')),
+                 'autostart': launch_args.boolean('autostart', arg('autostart'))}
+    durability = launch_args.goal_durability(arg('goal_durability'))
     if durability:
-        if durability not in _DURABILITIES:
-            raise ValueError(f'goal_durability must be one of {", ".join(_DURABILITIES)}, '
-                             f'got {durability!r}')
         overrides['goal_durability'] = durability
     return [Node(
         package='deepc_avoidance',

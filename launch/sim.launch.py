@@ -37,13 +37,6 @@ from launch_ros.actions import Node
 SENSORS = ('markers', 'scan')
 
 
-def _truthy(text: str) -> bool:
-    value = text.strip().lower()
-    if value not in ('true', 'false', '1', '0', 'yes', 'no'):
-        raise ValueError(f'respawn must be true or false, got {text!r}')
-    return value in ('true', '1', 'yes')
-
-
 def _scenario_path(text: str, share: str) -> str:
     """Return the scenario file: a path, or a name among the package's scenarios."""
     if os.path.isfile(text):
@@ -59,7 +52,8 @@ def _nodes(context, *args, **kwargs):
     """Build the nodes from the evaluated arguments (the scenario sets guidance parameters)."""
     from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-    from deepc_avoidance.params import GOAL_DURABILITIES, scenario_values
+    from deepc_avoidance import launch_args
+    from deepc_avoidance.params import scenario_values
     from deepc_avoidance.sim.scenario import load_scenario
     from deepc_avoidance.types import METHODS
 
@@ -79,17 +73,9 @@ def _nodes(context, *args, **kwargs):
     except ValueError:
         raise ValueError(f'real_time_factor must be a number, '
                          f'got {arg("real_time_factor")!r}') from None
-    respawn = _truthy(arg('respawn'))
-    try:
-        delay = float(arg('respawn_delay'))
-    except ValueError:
-        delay = -1.0
-    if not delay >= 0.0:
-        raise ValueError(f'respawn_delay must be a number >= 0, got {arg("respawn_delay")!r}')
-    durability = arg('goal_durability') or ('transient_local' if respawn else 'volatile')
-    if durability not in GOAL_DURABILITIES:
-        raise ValueError(f'goal_durability must be one of {", ".join(GOAL_DURABILITIES)}, '
-                         f'got {durability!r}')
+    respawn, delay = launch_args.respawn(arg('respawn'), arg('respawn_delay'))
+    durability = launch_args.goal_durability(arg('goal_durability'),
+                                             'transient_local' if respawn else 'volatile')
 
     guidance_params = {'use_sim_time': True, 'method': method, 'goal_durability': durability}
     guidance_params.update((k, float(v)) for k, v in scenario_values(scenario).items())

@@ -129,3 +129,32 @@ def test_a_latched_turn_is_not_reversed_into_a_worse_circle():
     g.set_world([Obstacle.circle('r', 20.0, -30.0, 3.0),      # grazes the right-hand circle
                  Obstacle.circle('l', 0.0, 40.0, 3.0)], (0.0, 0.0))   # on the left-hand one
     assert g.step(state, goal).course_rad == pytest.approx(-0.75 * math.pi)
+
+
+def test_the_way_out_is_predicted_with_the_turn_the_vehicle_has_latched():
+    # Trap seed 789 (trap_cup_inner_seams): the way out was predicted turning the shorter way
+    # while the vehicle flew its latched turn the other way, deeper into a cup. The prediction
+    # turns the way TurnLatch does. Heading east, target behind and a little to the right, a
+    # rock on the left-hand turning circle (radius 20 m, centre (0, 20)): latched left the
+    # predicted path runs through its zone; latched right, or free (the shorter turn, right),
+    # it stays outside every zone.
+    import math
+    from deepc_avoidance.guidance.evaluator import FieldEvaluator
+    from deepc_avoidance.guidance.opening import predict_clearance
+    from deepc_avoidance.types import Obstacle, SafetyZone
+    params = GuidanceParams()
+    g = Guidance(params)
+    g.set_world([Obstacle.circle('r', 20.0, 40.0, 3.0)], (0.0, 0.0))
+    leaves = g.zones
+    ev = FieldEvaluator(params, leaves)
+    group = SafetyZone('merged:test', 0.0, 0.0, 500.0, 500.0, 0.0, ('a', 'b'))  # around it
+    merged = [(group, (0.0, 0.0, 500.0, 500.0, 1.0, 0.0))]
+
+    def clearance(latch_side):
+        return predict_clearance(0.0, 0.0, 0.0, (-300.0, -10.0), frozenset({group.key}), merged,
+                                 [], leaves, ev.za, ev, params, use_exit=False,
+                                 horizon_s=60.0, latch_side=latch_side)
+
+    assert clearance(1.0) < 0.0                     # left: through the rock's zone
+    assert clearance(-1.0) > 0.0 and clearance(None) == clearance(-1.0)
+    assert math.isfinite(clearance(None))

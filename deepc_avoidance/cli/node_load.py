@@ -29,7 +29,7 @@ from typing import Any, Dict, List, Optional
 from deepc_avoidance.atomic import write_json_atomic
 from deepc_avoidance.cli.common import count, float_within, OneLineParser, run_command
 from deepc_avoidance.evaluation import node_load as L
-from deepc_avoidance.ros.supervisor import PACKAGE_ROOT, ros_env
+from deepc_avoidance.ros.supervisor import last_line, PACKAGE_ROOT, ros_env
 from deepc_avoidance.text import one_line
 
 PROG = 'node_load'
@@ -125,7 +125,7 @@ class _Processes:
         for name, proc in self.procs.items():
             if proc.poll() is not None:
                 raise NodeLoadError(f'{name} process exited with status {proc.returncode}: '
-                                    f'{_last_line(self.logs[name])}')
+                                    f'{last_line(self.logs[name], "(no output)")}')
 
     def stop(self) -> None:
         import signal
@@ -138,15 +138,6 @@ class _Processes:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(timeout=5.0)
-
-
-def _last_line(path: str) -> str:
-    try:
-        with open(path, 'r', encoding='utf-8', errors='replace') as f:
-            lines = [ln.strip() for ln in f.read().splitlines() if ln.strip()]
-    except OSError:
-        return ''
-    return lines[-1] if lines else '(no output)'
 
 
 def measure(layout: str, run: int, args: argparse.Namespace, monitor: _Monitor,

@@ -194,7 +194,7 @@ class Guidance:
         if self._opening.open:
             leaves, leaf_za = c.leaves()
             self._opening.decide(px, py, float(state.yaw_rad), goal, c.merged, c.obstacles,
-                                 leaves, leaf_za, ev, p)
+                                 leaves, leaf_za, ev, p, self._latch.side)
         target, loiter = self._target(px, py, float(state.yaw_rad), goal, goal_zone)
         sides: Dict[int, float] = {}
 

@@ -28,6 +28,7 @@ from deepc_avoidance.types import GuidanceParams, Obstacle, SafetyZone, wrap_ang
 import numpy as np
 
 from .evaluator import FieldEvaluator
+from .latch import REVERSAL_RAD
 
 ESCAPE_CELL_M = 4.0
 """Cell [m] of the free-water grid of an opened common zone (``geometry.free_space``)."""
@@ -50,6 +51,15 @@ ROUTE_CALM_M = 50.0
 ROUTE_CHECK_S = 300.0
 """A static group's chosen way is followed this long [s] to see whether it leads into a seam."""
 
+ROUTE_DEPTH_FACTOR = 0.5
+"""The free-water route is taken when the way chosen goes deeper into a member zone than this
+many vehicle lengths in prediction. The prediction's vehicle turns at the full rate at once; the
+flown one went much deeper (trap Monte Carlo seed 789: predicted 3.4 m into a member zone, flown
+through the zone to 4.6 m inside the rock itself)."""
+
+ROUTE_RECHECK_M = 10.0
+"""A static group left as predicted is checked again, from where the vehicle is, this often [m]."""
+
 Row = Tuple[float, ...]
 """A ``ZoneArrays`` row (cx, cy, a, b, cos, sin)."""
 
@@ -71,6 +81,7 @@ class OpenedZones:
         self._go_on: Dict[str, bool] = {}           # open group -> on toward the goal
         self._route: set = set()                    # open groups left through free water
         self._routed: List[frozenset] = []          # their member sets (growth keeps the route)
+        self._checked_at: Dict[str, Tuple[float, float]] = {}   # group -> position of its check
         self._target: Optional[Tuple[float, float]] = None
         self._refuge: Optional[Tuple[float, float, float]] = None
         self.trapped: Optional[str] = None
@@ -88,6 +99,7 @@ class OpenedZones:
         self._go_on = {}
         self._route = set()
         self._routed = []
+        self._checked_at = {}
         self._opened_at = {}
         self.trapped = None
 
@@ -100,6 +112,7 @@ class OpenedZones:
         """Set the open zones (decisions of zones no longer open are forgotten)."""
         self.open = frozenset(keys)
         self._go_on = {k: v for k, v in self._go_on.items() if k in self.open}
+        self._checked_at = {k: v for k, v in self._checked_at.items() if k in self.open}
         self._route &= self.open
 
     # --- kept walls ------------------------------------------------------------------------
@@ -180,36 +193,49 @@ class OpenedZones:
     # --- exit or go on, predicted; the free-water route when that leads into a seam --------
     def decide(self, px: float, py: float, yaw: float, goal: Tuple[float, float],
                merged: Merged, obstacles: Sequence[Obstacle], leaves: Tuple[SafetyZone, ...],
-               leaf_za: ZoneArrays, ev: FieldEvaluator, params: GuidanceParams) -> None:
-        """For newly opened groups: leave by the exit point, go on, or take the free-water route.
+               leaf_za: ZoneArrays, ev: FieldEvaluator, params: GuidanceParams,
+               latch_side: Optional[float] = None) -> None:
+        """For opened groups: leave by the exit point, go on, or take the free-water route.
 
         Both the exit point and going on toward the goal through the group are predicted when
         a group opens (``predict_clearance``, ``PREDICTION_S``); the goal is kept when its
         predicted path stays out of every member zone or further from them than the exit's.
         For a group of static obstacles the way chosen is then followed further
-        (``ROUTE_CHECK_S``): if it would go deeper than a vehicle length into a member zone —
-        a seam between two overlapping members, the far end of a dead end (measured 19-30 m
-        deep on the trap library) — the group is left by the way out through free water
-        instead (``escape``). A graze (0.5 m on Monte Carlo seed 855) is left to the members'
-        own fields, which the free-water route's sharper turns would not improve. The route is
-        kept when the group grows (a new wall comes into view); while the vehicle is inside or
-        next to a member, that member's radial escape leads and the last waypoint is kept. A
-        group with a mover in it or near it (``ROUTE_CALM_M``) keeps the prediction: the free
-        water is planned on a snapshot of the zones, and where they move it led vehicles back
-        across gaps that movers were closing (Monte Carlo seeds 38, 46, 612).
+        (``ROUTE_CHECK_S``): if it would go deeper than half a vehicle length into a member zone
+        (``ROUTE_DEPTH_FACTOR``) — a seam between two overlapping members, the far end of a dead
+        end (measured 19-30 m deep on the trap library) — the group is left by the way out
+        through free water instead (``escape``). A graze (0.5 m on Monte Carlo seed 855) is
+        left to the members' own fields, which the free-water route's sharper turns would not
+        improve. That check
+        is made again every ``ROUTE_RECHECK_M`` the vehicle flies while the group is open, from
+        where it is and with the turn it has latched (``latch_side``): the way flown is not
+        the way predicted when a latched turn was reversed (trap Monte Carlo seed 789: a cup
+        of rocks entered deeper on the turn to the other side, whose exit point then led along
+        the inner seams of the cup). The route is kept when the group grows (a new wall comes
+        into view); while the vehicle is inside or next to a member, that member's radial
+        escape leads and the last waypoint is kept. A group with a mover in it or near it
+        (``ROUTE_CALM_M``) keeps the prediction: the free water is planned on a snapshot of
+        the zones, and where they move it led vehicles back across gaps that movers were
+        closing (Monte Carlo seeds 38, 46, 612).
         """
         new = [z for z, _ in merged if z.key in self.open and z.key not in self._go_on]
-        if not new:
-            return
         args = (px, py, yaw, goal, self.open, merged, obstacles, leaves, leaf_za, ev, params)
-        via_goal = predict_clearance(*args, use_exit=False)
-        via_exit = predict_clearance(*args, use_exit=True)
-        go_on = via_goal >= 0.0 or via_goal > via_exit
+        if new:
+            via_goal = predict_clearance(*args, use_exit=False, latch_side=latch_side)
+            via_exit = predict_clearance(*args, use_exit=True, latch_side=latch_side)
+            go_on = via_goal >= 0.0 or via_goal > via_exit
+            for z in new:
+                self._go_on[z.key] = go_on
+        due = [z for z, _ in merged if z.key in self.open and z.key not in self._route
+               and (z in new or math.hypot(px - self._checked_at[z.key][0],
+                                           py - self._checked_at[z.key][1]) >= ROUTE_RECHECK_M)]
+        if not due:
+            return
         moving = {o.key for o in obstacles if math.hypot(o.vx_mps, o.vy_mps) > STATIC_MPS}
         movers = [m for m in leaves if m.key in moving]
-        check = None
-        for z in new:
-            self._go_on[z.key] = go_on
+        checks: Dict[bool, float] = {}
+        for z in due:
+            self._checked_at[z.key] = (px, py)
             members = frozenset(z.members)
             if any(old <= members for old in self._routed):
                 self._route.add(z.key)    # a route group that grew (a wall came into view)
@@ -218,9 +244,12 @@ class OpenedZones:
             if any(math.hypot(m.cx_m - z.cx_m, m.cy_m - z.cy_m) < z.a_m + m.a_m + ROUTE_CALM_M
                    for m in movers):
                 continue                  # not a static neighbourhood: keep the prediction
-            if check is None:
-                check = predict_clearance(*args, use_exit=not go_on, horizon_s=ROUTE_CHECK_S)
-            if check < -params.vehicle_length_m:
+            go_on = self._go_on[z.key]
+            if go_on not in checks:
+                checks[go_on] = predict_clearance(*args, use_exit=not go_on,
+                                                  horizon_s=ROUTE_CHECK_S,
+                                                  latch_side=latch_side)
+            if checks[go_on] < -ROUTE_DEPTH_FACTOR * params.vehicle_length_m:
                 self._route.add(z.key)
                 self._routed.append(members)
 
@@ -270,13 +299,15 @@ def predict_clearance(px: float, py: float, yaw: float, goal: Tuple[float, float
                       open_keys: frozenset, merged: Merged, obstacles: Sequence[Obstacle],
                       leaves: Tuple[SafetyZone, ...], leaf_za: ZoneArrays, ev: FieldEvaluator,
                       params: GuidanceParams, *, use_exit: bool,
-                      horizon_s: float = None) -> float:
+                      horizon_s: float = None, latch_side: Optional[float] = None) -> float:
     """Return the smallest distance [m] to a member zone along a predicted path (< 0: inside).
 
     The vehicle flies at cruise speed, turning at most at max_turn_rate toward the field of
     ``ev`` (toward the exit point when ``use_exit``, else the goal), for ``horizon_s``
     (default ``PREDICTION_S``) or until it is outside every opened zone; the single zones
-    move with their obstacles.
+    move with their obstacles. A turn through a reversal (the field more than 90 deg from
+    the heading) goes the way ``latch.TurnLatch`` would: on ``latch_side`` (+1 left, -1 right)
+    while that is latched, else the shorter way, held until the field is within 90 deg.
     """
     if not leaves:
         return math.inf
@@ -288,6 +319,7 @@ def predict_clearance(px: float, py: float, yaw: float, goal: Tuple[float, float
     turn_step = params.max_turn_rate_radps * PREDICTION_DT_S
     x, y, psi = px, py, yaw
     g = goal
+    turn = latch_side
 
     def side(i: int) -> float:              # per-point side toward the current target g
         row = ev.za.rows[i]
@@ -303,7 +335,16 @@ def predict_clearance(px: float, py: float, yaw: float, goal: Tuple[float, float
         inside = [row for _, row in exits if radial_distance_point(x, y, row) < 0.0]
         g = exit_point(inside[0], x, y, params.inner_ring_m) if inside else goal
         gx, gy, _, _, _ = ev.field_point(x, y, g, side)
-        psi += min(max(wrap_angle(math.atan2(gy, gx) - psi), -turn_step), turn_step)
+        delta = wrap_angle(math.atan2(gy, gx) - psi)
+        if turn is None and abs(delta) > REVERSAL_RAD:
+            turn = 1.0 if delta >= 0.0 else -1.0
+        if turn is not None:
+            to_go = math.fmod(turn * delta + 2.0 * math.pi, 2.0 * math.pi)
+            if to_go <= REVERSAL_RAD or to_go >= 2.0 * math.pi - REVERSAL_RAD:
+                turn = None
+            else:
+                delta = turn * to_go
+        psi += min(max(delta, -turn_step), turn_step)
         x += params.cruise_speed_mps * PREDICTION_DT_S * math.cos(psi)
         y += params.cruise_speed_mps * PREDICTION_DT_S * math.sin(psi)
     return best

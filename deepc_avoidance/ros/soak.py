@@ -35,7 +35,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 import yaml
 
-from .supervisor import (_last_line, _stop, ClosedLoopError, guidance_command, PACKAGE_ROOT,
+from .supervisor import (_stop, ClosedLoopError, guidance_command, last_line, PACKAGE_ROOT,
                          sim_command)
 from .. import diagnostics as D
 from ..evaluation import soak as figures
@@ -221,7 +221,7 @@ class Soak:
     def _check_guidance(self) -> None:
         if self.guidance is not None and self.guidance.poll() is not None:
             raise ClosedLoopError(f'guidance_node exited with status {self.guidance.returncode}:'
-                                  f' {_last_line(os.path.join(self.workdir, "guidance.log"))}')
+                                  f' {last_line(os.path.join(self.workdir, "guidance.log"))}')
 
     def _start_guidance(self, scenario: Scenario) -> None:
         self.guidance_values = scenario_values(scenario)
@@ -293,7 +293,7 @@ class Soak:
         self.monitor.in_run = False
         if sim.returncode != 0:
             raise ClosedLoopError(f'sim_vehicle exited with status {sim.returncode}: '
-                                  f'{_last_line(os.path.join(self.workdir, "sim.log"))}')
+                                  f'{last_line(os.path.join(self.workdir, "sim.log"))}')
         try:
             with open(summary, 'r', encoding='utf-8') as f:
                 row = json.load(f)

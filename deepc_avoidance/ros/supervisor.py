@@ -117,18 +117,19 @@ def sim_command(scenario_path: str, summary_path: str, method: str, rtf: float,
     return cmd
 
 
-def _last_line(path: str) -> str:
+def last_line(path: str, empty: str = '') -> str:
+    """Return the last non-blank line of a log file (``empty`` when none or unreadable)."""
     try:
         with open(path, 'r', encoding='utf-8', errors='replace') as f:
             lines = [ln.strip() for ln in f.read().splitlines() if ln.strip()]
     except OSError:
-        return ''
-    return lines[-1] if lines else ''
+        return empty
+    return lines[-1] if lines else empty
 
 
 def _check_alive(proc: subprocess.Popen, name: str, log: str) -> None:
     if proc.poll() is not None:
-        raise ClosedLoopError(f'{name} exited with status {proc.returncode}: {_last_line(log)}')
+        raise ClosedLoopError(f'{name} exited with status {proc.returncode}: {last_line(log)}')
 
 
 def _stop(proc: Optional[subprocess.Popen], timeout_s: float = 5.0) -> None:
@@ -257,7 +258,7 @@ class Run:
         """Return the simulator's summary row with what the recorder saw added."""
         if self.sim.returncode != 0:
             raise ClosedLoopError(f'sim_vehicle exited with status {self.sim.returncode}: '
-                                  f'{_last_line(self.logs["sim"])}')
+                                  f'{last_line(self.logs["sim"])}')
         if recorder.node.errors:
             raise ClosedLoopError(f'cannot record: {recorder.node.errors[0]}')
         try:
