@@ -38,6 +38,29 @@ def test_m_of_n_confirmation_counts_only_the_scans_that_covered_the_track():
     assert len(tracker.reports()) == 1
 
 
+def test_a_track_around_the_sonar_is_not_missed_by_scans_that_cannot_see_it():
+    # Monte Carlo --sensor scan seed 11: a thin rock passed 7 m abeam, its track (b = 12 m)
+    # around the sonar. A disc containing the sonar is beside, behind or under it: the fan,
+    # looking ahead (east), gives no returns of it, and that is not a miss. Five such scans
+    # used to drop the confirmed track (confirm_window 5); the vehicle then turned into it.
+    ahead = Coverage(np.zeros(2), -0.5, 1.0, 1.0, 150.0)     # a 57 deg fan facing east
+    assert not ahead.covers(0.0, 7.0, 12.0)                   # abeam, around the sonar
+    assert ahead.covers(40.0, 0.0, 12.0)                      # ahead: looked at
+    assert not ahead.covers(0.0, 40.0, 12.0)                  # abeam, clear of it: not
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    for k in range(5):
+        tracker.update([det(0.0, 7.0, 0.5 * k, r=12.0)], EVERYWHERE, 0.5 * k)
+    assert len(tracker.reports()) == 1
+    for k in range(5, 20):                                     # 7.5 s of scans ahead
+        tracker.update([], ahead, 0.5 * k)
+    assert len(tracker.reports()) == 1 and not tracker.take_deleted()
+    assert not EVERYWHERE.covers(0.0, 7.0, 12.0)              # whatever the fan
+    behind = Coverage(np.array([0.0, -40.0]), 0.0, 0.0, 0.0, 150.0, all_bearings=True)
+    for k in range(20, 25):                        # from 47 m: looked at and not there
+        tracker.update([], behind, 0.5 * k)
+    assert not tracker.reports() and tracker.take_deleted() == [1]
+
+
 @pytest.mark.parametrize('clutter, min_points', [(20.0, 3), (2.0, 1)])
 def test_isolated_clutter_never_becomes_a_confirmed_track(clutter, min_points):
     # min_points 1: every clutter return is a cluster and a tentative track; only the

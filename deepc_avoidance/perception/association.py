@@ -68,13 +68,20 @@ class Coverage:
     all_bearings: bool = False
 
     def covers(self, x_m: float, y_m: float, radius_m: float) -> bool:
-        """Tell whether the scan looked at a disc (centre, radius) and it was not shadowed."""
+        """Tell whether the scan looked at a disc (centre, radius) and it was not shadowed.
+
+        A disc around the sonar itself is not looked at: its body is beside, behind or under
+        the sonar (below ``min_range``), where a scan sees nothing of it, and a track the
+        vehicle is passing close by must not be dropped for the returns it cannot give
+        (Monte Carlo ``--sensor scan`` seed 11: a thin rock 7 m abeam, its track 12 m wide,
+        dropped after five such misses; the vehicle then turned into it, -2.5 m).
+        """
         dx, dy = x_m - float(self.origin[0]), y_m - float(self.origin[1])
         dist = math.hypot(dx, dy)
         if dist - radius_m > self.max_range or dist + radius_m < self.min_range:
             return False
         if dist <= radius_m:
-            return True
+            return False
         bearing = math.atan2(dy, dx)
         if not self.all_bearings:
             rel = (bearing - self.bearing_lo) if self.span >= 0.0 else (self.bearing_lo - bearing)
