@@ -27,11 +27,13 @@ PERCEPTION_DEFECT = ('finding: the raw-scan perception gives the long walls spur
                      'the group is not taken as static and the vehicle leaves through a corner '
                      'seam (KNOWN DEFECT in the scenario description)')
 DIPOLE_BASELINE = 'finding: the dipole baseline (paper §2.1) collides here'
+APF_BASELINE = 'finding: the artificial-potential-field baseline collides here'
 KNOWN_MISSES = {
     ('scan_trap_u140', 'geometric_2005'): PERCEPTION_DEFECT,
     ('scan_trap_u140', 'dipole'): PERCEPTION_DEFECT,
     ('symmetric_axis', 'dipole'): DIPOLE_BASELINE + ' (the symmetric case: on the axis)',
     ('trap_late', 'dipole'): DIPOLE_BASELINE + ' (a dead end seen late)',
+    ('trap_narrow_channel', 'apf'): APF_BASELINE + ' (in the channel of a long U, -2.2 m)',
 }
 
 

@@ -33,6 +33,11 @@ from .latch import REVERSAL_RAD
 ESCAPE_CELL_M = 4.0
 """Cell [m] of the free-water grid of an opened common zone (``geometry.free_space``)."""
 
+FINE_ESCAPE_CELL_M = 2.0
+"""Cell [m] of the grid tried before the vehicle is called trapped: free water narrower than
+the coarse grid resolves (a channel between two walls' zones, trap Monte Carlo seed 477: 10 m
+between the zones of two 107 m walls) is still a way out."""
+
 PREDICTION_S = 40.0
 """Horizon [s] of the prediction that chooses between leaving a moving group and going on."""
 
@@ -279,6 +284,13 @@ class OpenedZones:
                     row, leaves, goal, cell_m=ESCAPE_CELL_M, clearance_m=ESCAPE_CELL_M,
                     exit_margin_m=max(params.inner_ring_m, 1.0))
             start = emap.start_cell(px, py)
+            if (start is not None and math.isinf(emap.cost_m[start])
+                    and emap.cell_m > FINE_ESCAPE_CELL_M):
+                # no way out at this resolution: look again on the fine grid (once per build)
+                emap = self._maps[z.key] = escape_map(
+                    row, leaves, goal, cell_m=FINE_ESCAPE_CELL_M, clearance_m=FINE_ESCAPE_CELL_M,
+                    exit_margin_m=max(params.inner_ring_m, 1.0))
+                start = emap.start_cell(px, py)
             if start is not None and math.isinf(emap.cost_m[start]):
                 refuge = emap.refuge(px, py)
                 self._refuge = (refuge[0], refuge[1], params.min_curvature_radius_m)
