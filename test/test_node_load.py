@@ -128,7 +128,9 @@ def _node_load(args, timeout_s=120.0):
 def test_help_and_bad_arguments():
     done = _node_load(['--help'])
     assert done.returncode == 0 and '--window' in done.stdout and '--json' in done.stdout
-    for bad in (['--window', '0'], ['--layout', 'scattered'], ['--repeat', 'x']):
+    assert '--executor' in done.stdout
+    for bad in (['--window', '0'], ['--layout', 'scattered'], ['--repeat', 'x'],
+                ['--executor', 'multi_threaded']):
         done = _node_load(bad)
         assert done.returncode == 2, bad
         lines = done.stderr.strip().splitlines()
@@ -146,11 +148,12 @@ def test_brief_run_reports_finite_figures_of_both_nodes(tmp_path):
     pytest.importorskip('rclpy')
     out = tmp_path / 'load.json'
     done = _node_load(['--layout', 'touching', '--window', '3', '--warmup', '1', '--json',
-                       str(out)])
+                       str(out), '--executor', 'single_threaded'])
     assert done.returncode == 0, done.stderr
     table = done.stdout.strip().splitlines()
     assert table[0].startswith('layout') and table[1].startswith('touching')
     result = json.loads(out.read_text())
+    assert result['executor'] == 'single_threaded'     # both nodes spun in it
     (row,) = result['runs']
     assert row['window_s'] >= 3.0
     for name in ('guidance', 'bare', 'load'):

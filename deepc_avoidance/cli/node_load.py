@@ -6,7 +6,8 @@ three processes over real DDS: the load publisher (odometry 20 Hz, 50 obstacles 
 MarkerArray at 2 Hz, goal and current at 1 Hz, into two namespaces), ``guidance_node`` (10 Hz,
 default parameters) in one and the bare node (``deepc_avoidance.ros.load_nodes bare``: the same
 subscriptions and publications, no computation) in the other, so that both nodes run under the
-same load at the same time. Once both publish setpoints it waits ``--warmup`` seconds, then reads
+same load at the same time, both in the executor ``--executor`` (default ``events``, like for
+like). Once both publish setpoints it waits ``--warmup`` seconds, then reads
 ``/proc/<pid>`` of each process once a second over ``--window`` seconds: CPU share (% of one
 core), RSS at the start and the end of the window; the setpoints received from each node give
 their rate. Prints a table, writes the JSON (``--json``: every run and a summary per layout).
@@ -29,6 +30,7 @@ from typing import Any, Dict, List, Optional
 from deepc_avoidance.atomic import write_json_atomic
 from deepc_avoidance.cli.common import count, float_within, OneLineParser, run_command
 from deepc_avoidance.evaluation import node_load as L
+from deepc_avoidance.params import EXECUTORS
 from deepc_avoidance.ros.supervisor import last_line, PACKAGE_ROOT, ros_env
 from deepc_avoidance.text import one_line
 
@@ -60,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
                         '(default: 10)')
     p.add_argument('--repeat', type=count, default=1, metavar='N',
                    help='measurements per layout (default: 1)')
+    p.add_argument('--executor', choices=EXECUTORS, default='events',
+                   help="the executor of both nodes: guidance_node's executor parameter and "
+                        "the bare node's (default: events, guidance_node's default)")
     p.add_argument('--json', metavar='FILE.json', help='write every run and the summary here')
     return p
 
@@ -99,7 +104,8 @@ class _Monitor:
 class _Processes:
     """The three processes of one measurement (stopped again in any case)."""
 
-    def __init__(self, layout: str, env: Dict[str, str], workdir: str) -> None:
+    def __init__(self, layout: str, env: Dict[str, str], workdir: str,
+                 executor: str = 'events') -> None:
         py = sys.executable
         self.logs = {name: os.path.join(workdir, f'{name}.log')
                      for name in ('load', 'guidance', 'bare')}
@@ -107,9 +113,9 @@ class _Processes:
             'load': [py, '-m', 'deepc_avoidance.ros.load_nodes', 'publisher', '--layout',
                      layout, '--namespaces', GUIDANCE_NS, BARE_NS],
             'guidance': [py, '-m', 'deepc_avoidance.ros.guidance_node', '--ros-args',
-                         '-r', f'__ns:={GUIDANCE_NS}'],
-            'bare': [py, '-m', 'deepc_avoidance.ros.load_nodes', 'bare', '--ros-args',
-                     '-r', f'__ns:={BARE_NS}'],
+                         '-r', f'__ns:={GUIDANCE_NS}', '-p', f'executor:={executor}'],
+            'bare': [py, '-m', 'deepc_avoidance.ros.load_nodes', 'bare', '--executor', executor,
+                     '--ros-args', '-r', f'__ns:={BARE_NS}'],
         }
         self.env = env
         self.procs: Dict[str, subprocess.Popen] = {}
@@ -144,7 +150,7 @@ def measure(layout: str, run: int, args: argparse.Namespace, monitor: _Monitor,
             env: Dict[str, str]) -> Dict[str, Any]:
     """Run one measurement of ``layout``; return its row."""
     with tempfile.TemporaryDirectory(prefix='node_load-') as workdir:
-        procs = _Processes(layout, env, workdir)
+        procs = _Processes(layout, env, workdir, args.executor)
         try:
             procs.start()
             monitor.counts = dict.fromkeys(monitor.counts, 0)
@@ -208,7 +214,7 @@ def run(args: argparse.Namespace) -> int:
                  'obstacles_hz': L.OBSTACLES_HZ, 'goal_hz': L.GOAL_HZ,
                  'current_hz': L.CURRENT_HZ, 'spacing_m': L.SPACING_M,
                  'guidance_rate_hz': 10.0},
-        'window_s': args.window, 'warmup_s': args.warmup,
+        'window_s': args.window, 'warmup_s': args.warmup, 'executor': args.executor,
         'runs': runs, 'summary': L.summary(runs),
     }
     if args.json:

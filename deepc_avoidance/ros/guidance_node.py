@@ -40,7 +40,6 @@ from rcl_interfaces.msg import SetParametersResult
 import rclpy
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
@@ -48,6 +47,7 @@ from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 from . import messages, node_params
+from .executors import make_executor
 from .. import diagnostics as D
 from ..params import choice_problems, GUIDANCE_NODE, session_params
 from ..session import GuidanceSession
@@ -498,24 +498,6 @@ parameters (ROS parameters, --ros-args -p NAME:=VALUE):
 FINALIZED_LINGER_S = 0.3
 """After the shutdown transition the process spins this long (the service answer leaves), then
 exits 0 [s]."""
-
-
-def make_executor(name: str) -> Any:
-    """
-    Return the rclpy executor ``name`` (``deepc_avoidance.params.EXECUTORS``).
-
-    ``events``: ``rclpy.experimental.EventsExecutor`` (waits and dispatches in C++; the
-    SingleThreadedExecutor rebuilds its wait set in Python on every wake-up, which under the
-    issue-11 load costs more than the guidance itself); ``single_threaded`` or an rclpy
-    without the events executor: ``SingleThreadedExecutor``.
-    """
-    if name == 'events':
-        try:
-            from rclpy.experimental import EventsExecutor
-        except ImportError:
-            return SingleThreadedExecutor()
-        return EventsExecutor()
-    return SingleThreadedExecutor()
 
 
 def _spin(node: GuidanceNode) -> int:

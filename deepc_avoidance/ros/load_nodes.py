@@ -6,11 +6,12 @@ the load of ``deepc_avoidance.evaluation.node_load`` (odometry 20 Hz, 50 obstacl
 MarkerArray at 2 Hz, goal and current at 1 Hz) into each namespace, with the QoS of the
 guidance_node contract (sensor inputs best-effort, goal reliable).
 
-``python -m deepc_avoidance.ros.load_nodes bare [--ros-args -r __ns:=/NS]`` is the floor: a
-plain rclpy node with guidance_node's subscriptions and publications (same topics, types, QoS
-and rates: four setpoints at 10 Hz stamped with the latest odometry stamp, ``/diagnostics`` at
-1 Hz with as many key/values, ``guidance/markers`` at 2 Hz while it has subscribers) and no
-computation: prebuilt messages, only the stamps change.
+``python -m deepc_avoidance.ros.load_nodes bare [--executor E] [--ros-args -r __ns:=/NS]`` is
+the floor: a plain rclpy node with guidance_node's subscriptions and publications (same topics,
+types, QoS and rates: four setpoints at 10 Hz stamped with the latest odometry stamp,
+``/diagnostics`` at 1 Hz with as many key/values, ``guidance/markers`` at 2 Hz while it has
+subscribers) and no computation: prebuilt messages, only the stamps change. ``--executor``
+spins it in the same executor as guidance_node (``ros/executors.py``), like for like.
 """
 
 from __future__ import annotations
@@ -33,7 +34,9 @@ from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
+from .executors import make_executor
 from ..evaluation import node_load as L
+from ..params import EXECUTORS
 
 DIAGNOSTIC_VALUES = 25
 """Key/values of the bare node's diagnostics (about as many as guidance_node's)."""
@@ -212,6 +215,9 @@ def build_parser() -> argparse.ArgumentParser:
     bare = sub.add_parser('bare', help='the bare rclpy node (guidance_node I/O, no computation)')
     bare.add_argument('--lifecycle', action='store_true',
                       help='an rclpy LifecycleNode (with its services) instead of a plain Node')
+    bare.add_argument('--executor', choices=EXECUTORS, default='single_threaded',
+                      help="the executor it spins in, as guidance_node's executor parameter "
+                           '(default: single_threaded)')
     return p
 
 
@@ -225,9 +231,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     try:
         if args.role == 'publisher':
             node = LoadPublisher(args.layout, args.namespaces)
+            executor = SingleThreadedExecutor()
         else:
             node = BareLifecycleNode() if args.lifecycle else BareNode()
-        executor = SingleThreadedExecutor()
+            executor = make_executor(args.executor)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
