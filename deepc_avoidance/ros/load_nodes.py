@@ -236,7 +236,10 @@ def main(argv: Optional[List[str]] = None) -> int:
             node = BareLifecycleNode() if args.lifecycle else BareNode()
             executor = make_executor(args.executor)
         executor.add_node(node)
-        executor.spin()
+        # spin_once in a loop, as guidance_node spins (rclpy's EventsExecutor.spin() in Jazzy
+        # blocks in C++ without dispatching timers or signals; spin_once dispatches them)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.5)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
