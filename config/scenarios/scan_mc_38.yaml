@@ -1,0 +1,16 @@
+name: scan_mc_38
+description: 'Monte Carlo seed 38 flown with the raw-scan sonar: KNOWN DEFECT (issue 17). In the Monte Carlo (benchmark
+  --random 1 --seed 38 --sensor scan, sonar noise seed 38) geometric collides at t = 94.3 s (-8.0 m); flown from
+  this file (noise seed 0) geometric and geometric_2005 collide at t = 72.8 s (-1.7 m) and apf at 68.9 s. With the
+  obstacle list (markers) the same seed is flown without collision. A strict xfail until the perception is fixed
+  (seeds 11 and 33 of the scan Monte Carlo collide too, with their own noise seeds only).'
+vehicle: {x: 0.0, y: 0.0, yaw: -1.44, length: 5.8, cruise_speed: 2.0, max_turn_rate: 0.1}
+goal: {x: -0.742, y: -447.152}
+obstacles:
+- {id: 1, x: -51.462, y: -218.448, radius: 11.01, vx: 0.331, vy: 0.604}
+- {id: 2, x: -39.794, y: -192.904, radius: 12.395}
+- {id: 3, x: -51.725, y: -123.407, radius: 13.988}
+- {id: 4, x: 38.716, y: -152.511, radius: 15.049}
+- {id: 5, x: 8.364, y: -135.096, radius: 8.771}
+sonar: {range: 150.0, fov_deg: 120.0, rate_hz: 2.0, noise_std: 0.0, dropout: 0.1, output: scan}
+max_time: 700.0
