@@ -13,4 +13,4 @@ obstacles:
 - {id: 4, x: 38.716, y: -152.511, radius: 15.049}
 - {id: 5, x: 8.364, y: -135.096, radius: 8.771}
 sonar: {range: 150.0, fov_deg: 120.0, rate_hz: 2.0, noise_std: 0.0, dropout: 0.1, output: scan}
-max_time: 700.0
+max_time: 600.0

@@ -19,5 +19,5 @@ obstacles:
 - {id: 10, x: 213.75, y: 50.02, radius: 7.478}
 - {id: 11, x: 200.003, y: 59.013, radius: 7.478}
 sonar: {range: 79.732, fov_deg: 120.0, rate_hz: 2.0}
-max_time: 1260.0
+max_time: 900.0
 current: {vx: 0.074, vy: 0.151}

@@ -11,4 +11,4 @@ obstacles:
 - {id: 2, x: 287.149, y: 161.29, a: 107.085, b: 3.774, yaw: 0.655}
 - {id: 3, x: 342.607, y: 271.05, a: 50.725, b: 3.774, yaw: 2.226}
 sonar: {range: 88.269, fov_deg: 120.0, rate_hz: 2.0}
-max_time: 1700.0
+max_time: 900.0
