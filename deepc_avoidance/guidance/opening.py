@@ -211,9 +211,9 @@ class OpenedZones:
         end (measured 19-30 m deep on the trap library) — the group is left by the way out
         through free water instead (``escape``). A graze (0.5 m on Monte Carlo seed 855) is
         left to the members' own fields, which the free-water route's sharper turns would not
-        improve. That check
-        is made again every ``ROUTE_RECHECK_M`` the vehicle flies while the group is open, from
-        where it is and with the turn it has latched (``latch_side``): the way flown is not
+        improve. That check is made again every ``ROUTE_RECHECK_M`` the vehicle flies while the
+        group is open, from where it is and with the turn it has latched (``latch_side``): the
+        way flown is not
         the way predicted when a latched turn was reversed (trap Monte Carlo seed 789: a cup
         of rocks entered deeper on the turn to the other side, whose exit point then led along
         the inner seams of the cup). The route is kept when the group grows (a new wall comes
