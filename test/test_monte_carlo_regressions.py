@@ -35,3 +35,17 @@ def test_noisy_sonar_rock_does_not_grow_its_zone_over_the_vehicle():
     assert result.row['min_clearance'] > 10.0
     assert max(abs(r) for r in result.turn_rate_radps) <= 0.1 + 1e-9
     assert all(math.isfinite(r) for r in result.turn_rate_radps)
+
+
+@pytest.mark.parametrize('seed', (11, 33))
+def test_former_raw_scan_collision_seed_is_flown_clear(seed):
+    # benchmark --random 1 --seed S --sensor scan (sonar noise seed S, as the Monte Carlo flies
+    # it). Both collided (11: -2.4 m, 33: clearance 1.4 m) until the clusters were the
+    # connected components of their links and a view ending at a nearer cluster's shadow was
+    # cut (perception.clusters, perception.pipeline.shadowed_edges). Seed 38 is the library's
+    # scan_mc_38.
+    scenario = generate_scenario(seed)
+    row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
+    assert row['reached']
+    assert not row['collision']
+    assert row['min_clearance'] > scenario.vehicle.length / 2.0

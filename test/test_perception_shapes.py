@@ -187,3 +187,62 @@ def test_any_scan_gives_finite_shapes_and_never_crashes(ranges, inc, angle_min, 
             assert s.a_m >= s.b_m >= 0.5
         for u in perception.marker_updates():
             assert all(math.isfinite(v) for v in (u.x_m, u.y_m, u.a_m, u.b_m, u.yaw_rad))
+
+
+def _occlusion_scan():
+    """Return a scan of a rock (r 8.8 m, 24 m away) hiding part of a larger one (r 15 m, 57 m)."""
+    near, far = circle(1, 11.1, -21.3, 8.8), circle(2, 41.4, -38.8, 15.0)
+    scan, ret = returns_of([near, far])
+    return near, far, ret, scan.angle_increment
+
+
+def _clutter_at_the_occlusion_edge(ret, near):
+    """Put one clutter return 4 m beyond the near rock edge, two beams past its last beam."""
+    gap = np.flatnonzero(np.diff(ret.ranges) > 10.0)
+    assert len(gap) == 1                        # the shadow edge: near rock, then the far one
+    i = int(gap[0])
+    j = i + 2                                   # a return of the far rock two beams on
+    xy, ranges = ret.xy.copy(), ret.ranges.copy()
+    bearing = math.atan2(xy[j, 1], xy[j, 0])
+    ranges[j] = ranges[i] + 4.0
+    xy[j] = ranges[j] * math.cos(bearing), ranges[j] * math.sin(bearing)
+    return xy, ranges, i, j
+
+
+def test_clutter_beside_an_occluding_edge_does_not_join_the_rock_behind_it():
+    # The clutter return links to the near rock's edge two beams back (a grazing link) and the
+    # far rock's first return lies between them in beam order: the clusters are the connected
+    # components of the links, so the far rock stays a cluster of its own (Monte Carlo --sensor
+    # scan seed 38: joined into one 135 m ellipse).
+    near, far, ret, width = _occlusion_scan()
+    xy, ranges, i, j = _clutter_at_the_occlusion_edge(ret, near)
+    groups = cluster_returns(xy, ranges, ret.beam, width, cluster_distance_m=2.0, min_points=3)
+    assert len(groups) == 2
+    on_near = [bool(np.all(np.hypot(*(xy[g] - (near.x, near.y)).T) < near.a + 4.5))
+               for g in groups]
+    assert sorted(on_near) == [False, True]
+    far_group = groups[on_near.index(False)]
+    assert np.all(np.abs(np.hypot(*(xy[far_group] - (far.x, far.y)).T) - far.a) < 1e-6)
+    assert i + 1 in far_group and j not in far_group
+
+
+def test_a_rock_half_hidden_behind_a_nearer_one_is_cut_by_its_shadow():
+    # The far rock's visible arc ends at the near rock's shadow, not at its own silhouette:
+    # the back-side rule does not hold there, so the view is marked cut (not trusted for the
+    # extent) as a view cut by the fan's edge is; the near rock and a lone rock are not cut.
+    from deepc_avoidance.perception.pipeline import shadowed_edges
+    near, far, ret, width = _occlusion_scan()
+    groups = cluster_returns(ret.xy, ret.ranges, ret.beam, width, cluster_distance_m=2.0,
+                             min_points=3)
+    assert len(groups) == 2
+    order = np.concatenate(groups)
+    counts = np.array([len(g) for g in groups])
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    cut = shadowed_edges(ret.ranges[order], ret.beam[order], starts, counts)
+    far_first = [bool(np.mean(ret.ranges[g]) > 35.0) for g in groups]
+    assert cut.tolist() == far_first
+    _, alone = returns_of([far])
+    (g,) = cluster_returns(alone.xy, alone.ranges, alone.beam, width, cluster_distance_m=2.0,
+                           min_points=3)
+    assert shadowed_edges(alone.ranges[g], alone.beam[g], np.array([0]),
+                          np.array([len(g)])).tolist() == [False]

@@ -233,7 +233,10 @@ def test_ros2_run_sim_vehicle_starts_once_a_plain_ros2_run_guidance_node_is_up()
         # publishes guidance/turn_rate, i.e. once it is configured
         assert listener.spin(45.0, until=lambda: len(listener.odom) >= 5), 'no odom'
         assert listener.odom[-1].header.frame_id == 'map'
-        assert ('/', 'guidance_node') in listener.nodes()
+        # node names come through the graph (ros_discovery_info), which can lag the data the
+        # listener already takes (CI once saw 5 odometry messages and only its own name)
+        assert listener.spin(20.0, until=lambda: ('/', 'guidance_node') in listener.nodes()), \
+            listener.nodes()
     finally:
         listener.close()
         sim_code, sim_out = stop(sim)

@@ -26,8 +26,6 @@ FILES = sorted(glob.glob(os.path.join(HERE, '..', 'config', 'scenarios', '*.yaml
 PERCEPTION_DEFECT = ('finding: the raw-scan perception gives the long walls spurious speeds, '
                      'the group is not taken as static and the vehicle leaves through a corner '
                      'seam (KNOWN DEFECT in the scenario description)')
-SCAN_MC_DEFECT = ('KNOWN DEFECT (issue 17): flown with the raw-scan sonar, scan Monte Carlo seed '
-                  '38 collides (-1.7 m); with the obstacle list it does not')
 DIPOLE_BASELINE = 'finding: the dipole baseline (paper §2.1) collides here'
 APF_BASELINE = 'finding: the artificial-potential-field baseline collides here'
 KNOWN_MISSES = {
@@ -36,9 +34,6 @@ KNOWN_MISSES = {
     ('symmetric_axis', 'dipole'): DIPOLE_BASELINE + ' (the symmetric case: on the axis)',
     ('trap_late', 'dipole'): DIPOLE_BASELINE + ' (a dead end seen late)',
     ('trap_narrow_channel', 'apf'): APF_BASELINE + ' (in the channel of a long U, -2.2 m)',
-    ('scan_mc_38', 'geometric'): SCAN_MC_DEFECT,
-    ('scan_mc_38', 'geometric_2005'): SCAN_MC_DEFECT,
-    ('scan_mc_38', 'apf'): SCAN_MC_DEFECT,
 }
 
 

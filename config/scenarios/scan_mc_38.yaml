@@ -1,9 +1,12 @@
 name: scan_mc_38
-description: 'Monte Carlo seed 38 flown with the raw-scan sonar: KNOWN DEFECT (issue 17). In the Monte Carlo (benchmark
-  --random 1 --seed 38 --sensor scan, sonar noise seed 38) geometric collides at t = 94.3 s (-8.0 m); flown from
-  this file (noise seed 0) geometric and geometric_2005 collide at t = 72.8 s (-1.7 m) and apf at 68.9 s. With the
-  obstacle list (markers) the same seed is flown without collision. A strict xfail until the perception is fixed
-  (seeds 11 and 33 of the scan Monte Carlo collide too, with their own noise seeds only).'
+description: >-
+  Monte Carlo seed 38 flown with the raw-scan sonar (issue 17). It collided with every method
+  but the dipole (geometric -8.0 m in the Monte Carlo with sonar noise seed 38; -1.7 m from this
+  file, noise seed 0): a rock half hidden behind a nearer one was joined to it through a
+  clutter return beside the occluding edge (clusters were runs of beam order), and its
+  shadow-cut arc was given a 64 m ellipse; that zone led the vehicle into a third rock. Fixed
+  in the perception (clusters are the connected components of the links; a view ending at a
+  nearer cluster's shadow is cut): now a regression scenario for every method.
 vehicle: {x: 0.0, y: 0.0, yaw: -1.44, length: 5.8, cruise_speed: 2.0, max_turn_rate: 0.1}
 goal: {x: -0.742, y: -447.152}
 obstacles:

@@ -208,20 +208,19 @@ class OpenedZones:
         For a group of static obstacles the way chosen is then followed further
         (``ROUTE_CHECK_S``): if it would go deeper than half a vehicle length into a member zone
         (``ROUTE_DEPTH_FACTOR``) — a seam between two overlapping members, the far end of a dead
-        end (measured 19-30 m deep on the trap library) — the group is left by the way out
-        through free water instead (``escape``). A graze (0.5 m on Monte Carlo seed 855) is
-        left to the members' own fields, which the free-water route's sharper turns would not
-        improve. That check is made again every ``ROUTE_RECHECK_M`` the vehicle flies while the
-        group is open, from where it is and with the turn it has latched (``latch_side``): the
-        way flown is not
-        the way predicted when a latched turn was reversed (trap Monte Carlo seed 789: a cup
-        of rocks entered deeper on the turn to the other side, whose exit point then led along
-        the inner seams of the cup). The route is kept when the group grows (a new wall comes
-        into view); while the vehicle is inside or next to a member, that member's radial
-        escape leads and the last waypoint is kept. A group with a mover in it or near it
-        (``ROUTE_CALM_M``) keeps the prediction: the free water is planned on a snapshot of
-        the zones, and where they move it led vehicles back across gaps that movers were
-        closing (Monte Carlo seeds 38, 46, 612).
+        end (measured 19-30 m deep on the trap library) — the group is left by the way out through
+        free water instead (``escape``). A graze (0.5 m on Monte Carlo seed 855) is left to the
+        members' own fields, which the free-water route's sharper turns would not improve. That
+        check is made again every ``ROUTE_RECHECK_M`` the vehicle flies while the group is open,
+        from where it is and with the turn it has latched (``latch_side``): the way flown is not
+        the way predicted when a latched turn was reversed (trap Monte Carlo seed 789: a cup of
+        rocks entered deeper on the turn to the other side, whose exit point then led along the
+        inner seams of the cup). The route is kept when the group grows (a new wall comes into
+        view); while the vehicle is inside or next to a member, that member's radial escape leads
+        and the last waypoint is kept. A group with a mover in it or near it (``ROUTE_CALM_M``)
+        keeps the prediction: the free water is planned on a snapshot of the zones, and where they
+        move it led vehicles back across gaps that movers were closing (Monte Carlo seeds 38, 46,
+        612).
         """
         new = [z for z, _ in merged if z.key in self.open and z.key not in self._go_on]
         args = (px, py, yaw, goal, self.open, merged, obstacles, leaves, leaf_za, ev, params)

@@ -29,8 +29,9 @@ class Detection:
     One cluster's shape at its mean measurement time ``t_s`` [s].
 
     ``cut``: the cluster touches the edge of what the scan looked at (the range limit or the
-    first/last beam), so an ellipse from it may miss the cut-off part (a circle fitted to the
-    arc does not: the cut arc is still an arc of the circle).
+    first/last beam) or ends at the shadow of a nearer cluster (``pipeline.shadowed_edges``),
+    so an ellipse from it may miss the cut-off part (a circle fitted to the arc does not: the
+    cut arc is still an arc of the circle).
     """
 
     shape: Shape

@@ -58,16 +58,18 @@ def link_distance(cluster_distance_m: float, beam_width_rad: float, range_m: np.
 def _fan_labels(xy: np.ndarray, ranges: np.ndarray, beam: np.ndarray, beam_width_rad: float,
                 cluster_distance_m: float) -> np.ndarray:
     """
-    Label the returns of a fan (beam order): runs bridged by links, unlinked returns alone.
+    Label the returns of a fan (beam order): the connected components of the links.
 
-    A link (i, j), j - i <= ``LINK_LOOKAHEAD``, joins every return from i to j into one run;
-    a return without any link inside a run (clutter between two beams of one obstacle) is
-    taken out as a single. For the short links of a fan this equals the connected components
-    except for two obstacles interleaved beam by beam, and costs a few vector operations.
+    Each return is tested against the next ``LINK_LOOKAHEAD`` returns in beam order (a few
+    vector operations), and the clusters are the connected components of those links
+    (:func:`_components`). Not runs of beam order: where a near obstacle occludes part of
+    a far one, a clutter return beside the near one's edge links to it two beams on, and a run
+    would take in the far obstacle's first return between them and so join the two obstacles
+    into one cluster (Monte Carlo ``--sensor scan`` seed 38: a rock and the one behind it, one
+    135 m ellipse whose zone led the vehicle into a third rock).
     """
     n = len(xy)
-    bridge = np.zeros(n + 1, np.int32)
-    degree = np.zeros(n, np.int32)
+    rows, cols = [], []
     for step in range(1, min(LINK_LOOKAHEAD, n - 1) + 1):
         d = np.hypot(*(xy[step:] - xy[:-step]).T)
         gap = np.abs(beam[step:] - beam[:-step]).astype(np.float64)
@@ -81,15 +83,36 @@ def _fan_labels(xy: np.ndarray, ranges: np.ndarray, beam: np.ndarray, beam_width
                                     GRAZING_BEAM_FACTOR)
             ok |= (d <= grazing) & (gap <= GRAZING_MAX_GAP)
         hit = np.flatnonzero(ok)
-        starts = np.bincount(hit, minlength=n + 1)
-        ends = np.bincount(hit + step, minlength=n + 1)
-        bridge += starts - ends              # gaps hit .. hit + step - 1 are bridged
-        degree += starts[:n] + ends[:n]
-    bridged = np.cumsum(bridge[:n - 1]) > 0  # gap between i and i + 1 bridged
-    labels = np.concatenate([[0], np.cumsum(~bridged)])
-    alone = degree == 0
-    labels[alone] = n + np.flatnonzero(alone)
-    return labels
+        rows.append(hit)
+        cols.append(hit + step)
+    return _components(n, np.concatenate(rows), np.concatenate(cols))
+
+
+def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """
+    Return the connected components of the links (i, j) of n returns: the smallest index of each.
+
+    Hooking and pointer jumping (Shiloach-Vishkin) in a few vector operations: each root
+    points to the smallest root linked to it, then every pointer is followed to its root,
+    until every link joins equal roots (pointers only decrease, so there is no cycle).
+    ``scipy.sparse.csgraph.connected_components`` gives the same labels up to numbering but
+    costs 3-4 times as much on these small graphs (~180 returns, ~400 links: 250-350 us
+    against 80-130 us of CPU, measured on the 2-core machine under load), and the scan's
+    whole extraction has 1 ms.
+    """
+    parent = np.arange(n)
+    while True:
+        pi, pj = parent[i], parent[j]
+        differ = pi != pj
+        if not differ.any():
+            return parent
+        np.minimum.at(parent, np.maximum(pi[differ], pj[differ]),
+                      np.minimum(pi[differ], pj[differ]))
+        while True:
+            jumped = parent[parent]
+            if np.array_equal(jumped, parent):
+                break
+            parent = jumped
 
 
 def cluster_returns(xy: np.ndarray, ranges: np.ndarray, beam: np.ndarray,

@@ -30,12 +30,43 @@ from deepc_avoidance.perception.returns import (gate_returns, Mount, points_from
                                                 select, WorldReturns)
 from deepc_avoidance.perception.shapes import cluster_shapes, Shape
 from deepc_avoidance.perception.sweeps import concat, cut_coverage, shift_beams, Tail
-from deepc_avoidance.perception.tracks import (Coverage, Detection, SonarTracker,
-                                               TrackReport)
+from deepc_avoidance.perception.tracks import (Coverage, Detection, OCCLUSION_MARGIN_M,
+                                               SonarTracker, TrackReport)
 import numpy as np
 
 SONAR_NS = 'sonar'
 """Marker namespace of the published tracks."""
+
+
+SHADOW_BEAMS = 1
+"""A cluster's edge is in a nearer cluster's shadow when that one has a return this many beams
+beyond it or fewer: the next beam. Two beams (which would bridge one lost beam) also took a
+rock one empty beam beside a nearer one as shadowed, and the extraction benchmark's 20 rocks
+were then 19 confirmed tracks after 12 scans."""
+
+
+def shadowed_edges(ranges: np.ndarray, beams: np.ndarray, starts: np.ndarray,
+                   counts: np.ndarray) -> np.ndarray:
+    """
+    Tell which clusters of a fan end at the shadow of a nearer cluster (k,) bool.
+
+    ``ranges`` / ``beams`` are the clusters' returns concatenated (each cluster in beam order,
+    starting at ``starts``). A cluster whose first or last beam has, within ``SHADOW_BEAMS``
+    beams beyond it, a return of another cluster ``OCCLUSION_MARGIN_M`` nearer than its own
+    edge return is cut there by that cluster's shadow: its end is not a silhouette edge, so
+    the back-side rule of ``shapes`` (which takes the silhouette for the outline) does not
+    hold, like a view cut by the fan's edge (Monte Carlo ``--sensor scan`` seed 38: a rock
+    half hidden behind a nearer one was given a 64 m ellipse for its 15 m radius).
+    """
+    pad = SHADOW_BEAMS
+    nearest = np.full(int(beams.max()) + 1 + 2 * pad, np.inf)   # nearest range per beam
+    np.minimum.at(nearest, beams + pad, ranges)
+    first, last = starts, starts + counts - 1
+    lo, hi = beams[first] + pad, beams[last] + pad
+    before = np.min([nearest[lo - g] for g in range(1, SHADOW_BEAMS + 1)], axis=0)
+    after = np.min([nearest[hi + g] for g in range(1, SHADOW_BEAMS + 1)], axis=0)
+    return ((before < ranges[first] - OCCLUSION_MARGIN_M)
+            | (after < ranges[last] - OCCLUSION_MARGIN_M))
 
 
 @dataclass(frozen=True)
@@ -318,7 +349,10 @@ class SonarPerception:
             lo, hi = np.minimum.reduceat(beams, starts), np.maximum.reduceat(beams, starts)
             cut = ((far >= range_limit_m - p.cluster_distance_m)
                    | ((first_beam >= 0) & (lo <= first_beam + MAX_BEAM_GAP))
-                   | ((last_beam >= 0) & (hi >= last_beam - MAX_BEAM_GAP))).tolist()
+                   | ((last_beam >= 0) & (hi >= last_beam - MAX_BEAM_GAP)))
+            if len(order) and returns.beam[0] >= 0:
+                cut |= shadowed_edges(returns.ranges[order], beams, starts, counts)
+            cut = cut.tolist()
         else:
             shapes, times, cut = [], np.zeros(0), []
         extraction_us = (self.clock() - start) * 1e6
