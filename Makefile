@@ -42,7 +42,7 @@ build: $(STAMP)
 test: build tools
 	rm -rf build/deepc_avoidance/pytest_cache log/latest_test
 	$(ROS_ENV) && colcon test --event-handlers console_direct+ \
-		--pytest-args -p no:cacheprovider -q -rfEs ; \
+		--pytest-args -p no:cacheprovider -q -rfEs --durations=30 ; \
 	$(ACTIVATE) && colcon test-result --verbose
 
 demo: build
