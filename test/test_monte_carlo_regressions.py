@@ -37,13 +37,14 @@ def test_noisy_sonar_rock_does_not_grow_its_zone_over_the_vehicle():
     assert all(math.isfinite(r) for r in result.turn_rate_radps)
 
 
-@pytest.mark.parametrize('seed', (11, 33))
+@pytest.mark.parametrize('seed', (11, 33, 38))
 def test_former_raw_scan_collision_seed_is_flown_clear(seed):
     # benchmark --random 1 --seed S --sensor scan (sonar noise seed S, as the Monte Carlo flies
-    # it). Both collided (11: -2.4 m, 33: clearance 1.4 m) until the clusters were the
-    # connected components of their links and a view ending at a nearer cluster's shadow was
-    # cut (perception.clusters, perception.pipeline.shadowed_edges). Seed 38 is the library's
-    # scan_mc_38.
+    # it). All three collided (11: -2.4 m, 33: clearance 1.4 m, 38: -8.0 m) until the clusters
+    # were the connected components of their links and a view ending at a nearer cluster's
+    # shadow was cut (perception.clusters, perception.pipeline.shadowed_edges); without the
+    # shadow rule they collide again (-2.4, -15.7, -7.6 m). Seed 38 flown from the library's
+    # scan_mc_38 (noise seed 0) still collides: a strict xfail there.
     scenario = generate_scenario(seed)
     row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
     assert row['reached']

@@ -1,12 +1,14 @@
 name: scan_mc_38
 description: >-
-  Monte Carlo seed 38 flown with the raw-scan sonar (issue 17). It collided with every method
-  but the dipole (geometric -8.0 m in the Monte Carlo with sonar noise seed 38; -1.7 m from this
-  file, noise seed 0): a rock half hidden behind a nearer one was joined to it through a
-  clutter return beside the occluding edge (clusters were runs of beam order), and its
-  shadow-cut arc was given a 64 m ellipse; that zone led the vehicle into a third rock. Fixed
-  in the perception (clusters are the connected components of the links; a view ending at a
-  nearer cluster's shadow is cut): now a regression scenario for every method.
+  Monte Carlo seed 38 flown with the raw-scan sonar (issue 17). KNOWN DEFECT for geometric and
+  geometric_2005 (strict xfails). In the Monte Carlo (sonar noise seed 38) geometric collided
+  (-8.0 m) until the perception's clusters were the connected components of their links and a
+  view ending at a nearer cluster's shadow was cut; now it flies that seed clear (clearance
+  5.9 m). Flown from this file (noise seed 0), dipole and apf fly it clear, but geometric and
+  geometric_2005 collide with rock 5 at t = 67.7 s (clearance 0.2 m and 0.1 m): the mover
+  passes through rock 2, the two are seen as one body whose back-side ellipse grows to
+  64 x 21 m along the line of sight at t = 50 s, the vehicle is caught inside its zone, and the
+  radial escape from it leads into rock 5.
 vehicle: {x: 0.0, y: 0.0, yaw: -1.44, length: 5.8, cruise_speed: 2.0, max_turn_rate: 0.1}
 goal: {x: -0.742, y: -447.152}
 obstacles:
