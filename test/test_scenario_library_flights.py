@@ -27,9 +27,11 @@ PERCEPTION_DEFECT = ('finding: the raw-scan perception gives the long walls spur
                      'the group is not taken as static and the vehicle leaves through a corner '
                      'seam (KNOWN DEFECT in the scenario description)')
 SCAN_MC_DEFECT = ('KNOWN DEFECT (issue 17): flown with the raw-scan sonar from this file (noise '
-                  'seed 0), a mover passing through a rock is seen as one body whose back-side '
-                  'ellipse is 64 m long; the vehicle is caught inside its zone and the radial '
-                  'escape leads into the next rock at t = 67.7 s (clearance 0.2 m, 0.1 m)')
+                  'seed 0), a mover passing through a rock is tracked as one body with a 64 m '
+                  'back-side ellipse; the common zone it forms around the vehicle is opened, the '
+                  'turn to its way out carries the vehicle into a rock zone and the half-and-half '
+                  'escape inside two member zones leads over that rock (t = 67.7 s, clearance '
+                  '0.2 m, 0.1 m)')
 DIPOLE_BASELINE = 'finding: the dipole baseline (paper §2.1) collides here'
 APF_BASELINE = 'finding: the artificial-potential-field baseline collides here'
 KNOWN_MISSES = {

@@ -5,10 +5,14 @@ description: >-
   (-8.0 m) until the perception's clusters were the connected components of their links and a
   view ending at a nearer cluster's shadow was cut; now it flies that seed clear (clearance
   5.9 m). Flown from this file (noise seed 0), dipole and apf fly it clear, but geometric and
-  geometric_2005 collide with rock 5 at t = 67.7 s (clearance 0.2 m and 0.1 m): the mover
-  passes through rock 2, the two are seen as one body whose back-side ellipse grows to
-  64 x 21 m along the line of sight at t = 50 s, the vehicle is caught inside its zone, and the
-  radial escape from it leads into rock 5.
+  geometric_2005 collide with rock 5 at t = 67.7 s (clearance 0.2 m and 0.1 m). The mover
+  passes through rock 2 and the two are tracked as one body whose back-side ellipse grows to
+  64 x 21 m along the line of sight at t = 50 s; its zone joins every other zone into one
+  common zone around the vehicle, which is opened. The way out asks for a 136 deg left turn
+  (course -96 to 40 deg), whose 20 m turning circle at 0.1 rad/s carries the vehicle into rock
+  5's zone (inside from t = 60 s); inside two member zones at once the two radial escapes are
+  blended half and half (eq. 15 with both distances clamped to 0), and that course leads over
+  the top of rock 5.
 vehicle: {x: 0.0, y: 0.0, yaw: -1.44, length: 5.8, cruise_speed: 2.0, max_turn_rate: 0.1}
 goal: {x: -0.742, y: -447.152}
 obstacles:
