@@ -26,12 +26,17 @@ FILES = sorted(glob.glob(os.path.join(HERE, '..', 'config', 'scenarios', '*.yaml
 PERCEPTION_DEFECT = ('finding: the raw-scan perception gives the long walls spurious speeds, '
                      'the group is not taken as static and the vehicle leaves through a corner '
                      'seam (KNOWN DEFECT in the scenario description)')
-SCAN_MC_DEFECT = ('KNOWN DEFECT (issue 17): flown with the raw-scan sonar from this file (noise '
-                  'seed 0), a mover passing through a rock is tracked as one body with a 64 m '
-                  'back-side ellipse; the common zone it forms around the vehicle is opened, the '
-                  'turn to its way out carries the vehicle into a rock zone and the half-and-half '
-                  'escape inside two member zones leads over that rock (t = 67.7 s, clearance '
-                  '0.2 m, 0.1 m)')
+SCAN_MC_DEFECT = ('KNOWN DEFECT (issue 17), on a knife edge: flown with the raw-scan sonar '
+                  'from this file (noise seed 0), a mover passing through a rock is tracked as '
+                  'one body with a 64 m back-side ellipse; the common zone it forms around the '
+                  'vehicle is opened, the turn to its way out carries the vehicle into a rock '
+                  'zone and the half-and-half escape inside two member zones leads over that '
+                  'rock (t = 67.7 s, clearance 0.2 m, 0.1 m) where numpy uses its AVX-512 '
+                  'kernels; without them (NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL", or a '
+                  'CPU without AVX-512) the last-bit differences give a clear flight (6.3 m)')
+# Pairs whose outcome depends on the floating-point kernels numpy picks for the CPU: a
+# non-strict xfail (reported as xfailed or xpassed), not a pass either way.
+PLATFORM_DEPENDENT = {('scan_mc_38', 'geometric'), ('scan_mc_38', 'geometric_2005')}
 DIPOLE_BASELINE = 'finding: the dipole baseline (paper §2.1) collides here'
 APF_BASELINE = 'finding: the artificial-potential-field baseline collides here'
 KNOWN_MISSES = {
@@ -51,7 +56,8 @@ def _cases():
         for method in BENCHMARK_METHODS:
             marks = []
             if (name, method) in KNOWN_MISSES:
-                marks.append(pytest.mark.xfail(strict=True, reason=KNOWN_MISSES[(name, method)]))
+                marks.append(pytest.mark.xfail(strict=(name, method) not in PLATFORM_DEPENDENT,
+                                               reason=KNOWN_MISSES[(name, method)]))
             yield pytest.param(path, method, id=f'{name}-{method}', marks=marks)
 
 
@@ -59,6 +65,7 @@ def test_the_library_is_flown_whole():
     names = {os.path.splitext(os.path.basename(p))[0] for p in FILES}
     assert len(FILES) >= 13
     assert {n for n, _ in KNOWN_MISSES} <= names
+    assert PLATFORM_DEPENDENT <= set(KNOWN_MISSES)
 
 
 @pytest.mark.parametrize('path, method', list(_cases()))

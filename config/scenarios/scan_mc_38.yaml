@@ -1,7 +1,7 @@
 name: scan_mc_38
 description: >-
   Monte Carlo seed 38 flown with the raw-scan sonar (issue 17). KNOWN DEFECT for geometric and
-  geometric_2005 (strict xfails). In the Monte Carlo (sonar noise seed 38) geometric collided
+  geometric_2005. In the Monte Carlo (sonar noise seed 38) geometric collided
   (-8.0 m) until the perception's clusters were the connected components of their links and a
   view ending at a nearer cluster's shadow was cut; now it flies that seed clear (clearance
   5.9 m). Flown from this file (noise seed 0), dipole and apf fly it clear, but geometric and
@@ -12,7 +12,10 @@ description: >-
   (course -96 to 40 deg), whose 20 m turning circle at 0.1 rad/s carries the vehicle into rock
   5's zone (inside from t = 60 s); inside two member zones at once the two radial escapes are
   blended half and half (eq. 15 with both distances clamped to 0), and that course leads over
-  the top of rock 5.
+  the top of rock 5. The flight is on a knife edge: that collision is what a CPU with AVX-512
+  gives (numpy's AVX-512 kernels); without them (NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL",
+  or a CPU without AVX-512) the last-bit differences give a clear flight (6.3 m), so the two
+  are non-strict xfails.
 vehicle: {x: 0.0, y: 0.0, yaw: -1.44, length: 5.8, cruise_speed: 2.0, max_turn_rate: 0.1}
 goal: {x: -0.742, y: -447.152}
 obstacles:
