@@ -44,7 +44,8 @@ def test_former_raw_scan_collision_seed_is_flown_clear(seed):
     # were the connected components of their links and a view ending at a nearer cluster's
     # shadow was cut (perception.clusters, perception.pipeline.shadowed_edges); without the
     # shadow rule they collide again (-2.4, -15.7, -7.6 m). Seed 38 flown from the library's
-    # scan_mc_38 (noise seed 0) still collides: a strict xfail there.
+    # scan_mc_38 (noise seed 0) is on a knife edge (it collides with numpy's AVX-512 kernels):
+    # a non-strict xfail there.
     scenario = generate_scenario(seed)
     row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
     assert row['reached']

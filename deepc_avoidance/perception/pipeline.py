@@ -341,16 +341,17 @@ class SonarPerception:
             starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
             origin = np.add.reduceat(returns.origin[order], starts, axis=0) / counts[:, None]
             times = np.add.reduceat(returns.times[order], starts) / counts
+            fan = bool(returns.beam[0] >= 0)       # beam order (a fan), not a point cloud
             shapes = cluster_shapes(returns.xy[order], origin, starts, counts,
                                     min_radius_m=p.min_obstacle_radius_m, exact=p.exact_ellipse,
-                                    ordered=bool(len(order) and returns.beam[0] >= 0))
+                                    ordered=fan)
             far = np.maximum.reduceat(returns.ranges[order], starts)
             beams = returns.beam[order]
             lo, hi = np.minimum.reduceat(beams, starts), np.maximum.reduceat(beams, starts)
             cut = ((far >= range_limit_m - p.cluster_distance_m)
                    | ((first_beam >= 0) & (lo <= first_beam + MAX_BEAM_GAP))
                    | ((last_beam >= 0) & (hi >= last_beam - MAX_BEAM_GAP)))
-            if len(order) and returns.beam[0] >= 0:
+            if fan:
                 cut |= shadowed_edges(returns.ranges[order], beams, starts, counts)
             cut = cut.tolist()
         else:
