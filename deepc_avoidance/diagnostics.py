@@ -33,6 +33,8 @@ DISTANCE_TO_GOAL_M = 'distance to goal [m]'
 COMPUTE_TIME_US = 'compute time per step [us]'
 COMPUTE_TIME_MEAN_US = 'compute time mean [us]'
 COMPUTE_TIME_MAX_US = 'compute time max [us]'
+COMPUTE_CPU_TIME_US = 'compute CPU time per step [us]'
+"""The last step's CPU time of the node's thread (the wall times above include preemption)."""
 REJECTED_MESSAGES = 'rejected messages'
 DUPLICATE_IDS = 'duplicate ids'
 VELOCITY_JUMPS = 'velocity jumps'

@@ -92,7 +92,8 @@ class GuidanceSession:
 
     def __init__(self, params: Optional[SessionParams] = None, *,
                  clock: Optional[Callable[[], float]] = None,
-                 core_factory: Optional[Callable[[GuidanceParams], Any]] = None) -> None:
+                 core_factory: Optional[Callable[[GuidanceParams], Any]] = None,
+                 cpu_clock: Optional[Callable[[], float]] = None) -> None:
         """
         Create a session.
 
@@ -101,6 +102,9 @@ class GuidanceSession:
             ``time.perf_counter``); None = not measured.
         :param core_factory: builds the guidance core from ``GuidanceParams`` (default
             ``deepc_avoidance.guidance.Guidance``).
+        :param cpu_clock: CPU-time clock of the calling thread [s] (e.g. ``time.thread_time``)
+            for the CPU time per step, which a loaded machine's scheduling does not inflate;
+            None = not measured.
 
         :raises ValueError: when ``params`` violates a rule of ``SessionParams.problems``.
         """
@@ -109,6 +113,7 @@ class GuidanceSession:
         if problems:
             raise ValueError('; '.join(problems))
         self._clock = clock
+        self._cpu_clock = cpu_clock
         self._core_factory = core_factory or Guidance
         self.core = self._core_factory(self.params.guidance)
         self.tracker = self._make_tracker(self.params)
@@ -126,6 +131,7 @@ class GuidanceSession:
         self._last_reject_s: Optional[float] = None
         self._last_reject_reason = ''
         self._compute_us: Deque[float] = deque(maxlen=100)
+        self._compute_cpu_us: Optional[float] = None
 
     @staticmethod
     def _make_tracker(params: SessionParams) -> ObstacleTracker:
@@ -363,6 +369,7 @@ class GuidanceSession:
         current_xy = (current.vx_mps, current.vy_mps) if current is not None else (0.0, 0.0)
         state = VehicleState(odom.x_m, odom.y_m, odom.yaw_rad, odom.vx_mps, odom.vy_mps)
         start_s = self._clock() if self._clock is not None else 0.0
+        start_cpu_s = self._cpu_clock() if self._cpu_clock is not None else 0.0
         try:
             self.core.set_world(self.obstacles, current_xy=current_xy)
             output = self.core.step(state, (goal.x_m, goal.y_m))
@@ -372,6 +379,8 @@ class GuidanceSession:
             return TickResult(None, 'error', odom.stamp_s)
         if self._clock is not None:
             self._compute_us.append(max(0.0, (self._clock() - start_s) * 1e6))
+        if self._cpu_clock is not None:
+            self._compute_cpu_us = max(0.0, (self._cpu_clock() - start_cpu_s) * 1e6)
         if not _output_finite(output):
             self.counters['nonfinite_output'] += 1
             self.last_error = 'core returned a non-finite value'
@@ -446,6 +455,7 @@ class GuidanceSession:
             D.COMPUTE_TIME_US: D.fmt(last_us, 1),
             D.COMPUTE_TIME_MEAN_US: D.fmt(mean_us, 1),
             D.COMPUTE_TIME_MAX_US: D.fmt(max_us, 1),
+            D.COMPUTE_CPU_TIME_US: D.fmt(self._compute_cpu_us, 1),
             D.REJECTED_MESSAGES: str(sum(self.rejected.values())),
             D.DUPLICATE_IDS: str(self.tracker.counters['duplicate_id']),
             D.VELOCITY_JUMPS: str(self.tracker.counters['velocity_jump']),

@@ -44,6 +44,23 @@ def test_p99_drift_compares_the_first_and_the_last_window():
     assert soak.drift_figures([], [], 1.0)['p99_drift'] is None
 
 
+def test_cycle_drift_compares_the_same_scenarios_first_and_last():
+    # 3 scenarios per cycle, 4 complete cycles and a part of a fifth; scenario k takes
+    # (1 + k) * 100 us, so any window of simulated time mixes them differently
+    runs, us = [], []
+    for r in range(14):
+        runs += [r] * 50
+        us += [100.0 * (1 + r % 3) + (k % 10) for k in range(50)]
+    fig = soak.cycle_drift_figures(runs, us, cycle=3, runs=13)
+    assert fig['cycles'] == 4
+    assert fig['first']['runs'] == [0, 3] and fig['last']['runs'] == [9, 12]
+    assert fig['first']['samples'] == fig['last']['samples'] == 150
+    assert fig['p99_drift'] == pytest.approx(0.0)
+    slower = [u * (1.25 if r >= 9 else 1.0) for r, u in zip(runs, us)]
+    assert soak.cycle_drift_figures(runs, slower, 3, 13)['p99_drift'] == pytest.approx(0.25)
+    assert soak.cycle_drift_figures(runs, us, 3, 5)['p99_drift'] is None   # one cycle only
+
+
 def test_proc_samples_of_this_process_and_of_a_fake_one(tmp_path):
     rss_kib, cpu_s = soak.read_proc(os.getpid())
     assert rss_kib > 1000.0 and cpu_s > 0.0
@@ -119,3 +136,6 @@ def test_two_scenarios_back_to_back_through_one_guidance_node(tmp_path):
     assert rep['step_samples'] > 200 and rep['step_time']['first']['p99_us'] > 0.0
     # the second run starts at the first one's end of simulated time
     assert rep['run_rows'][1]['start_h'] == pytest.approx(rep['run_rows'][0]['duration'] / 3600)
+    # the guidance is activated on the run's odometry, so a faultless soak has no ERROR at all:
+    # 'no odometry received' would mean an activation before the navigation was up
+    assert rep['error_diagnostics'] == [], rep['error_diagnostics']

@@ -2,9 +2,10 @@
 soak: random scenarios back to back through the real nodes over DDS; memory, CPU, step-time drift.
 
 One ``guidance_node`` process lives through the whole soak; every scenario (``scenario_gen``
-seeds ``--seed``, ``--seed`` + 1, ...) is flown by a fresh ``sim_vehicle`` process in simulated
-time at ``--real-time-factor``; between two scenarios the guidance is reset through its
-lifecycle (deactivate, cleanup, configure, activate). The soak ends after the scenario that
+seeds ``--seed``, ``--seed`` + 1, ...; with ``--cycle N`` the first N over and over) is flown by
+a fresh ``sim_vehicle`` process in simulated time at ``--real-time-factor``; between two
+scenarios the guidance is reset through its lifecycle (deactivate, cleanup, configure) and
+activated once it has the new run's odometry. The soak ends after the scenario that
 brings the simulated time to ``--hours``. Library: ``deepc_avoidance.ros.soak`` (processes,
 monitor) and ``deepc_avoidance.evaluation.soak`` (figures).
 
@@ -70,6 +71,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      'a third of the soak when it is shorter than 3 windows)')
     p.add_argument('--sample-period', type=float_within(0.1, 600.0), default=2.0,
                    metavar='S', help='wall seconds between RSS / CPU samples (default: 2)')
+    p.add_argument('--cycle', type=non_negative_int, default=0, metavar='N',
+                   help='fly seeds S .. S+N-1 over and over, and compare the step time of the '
+                        'first and the last complete cycle: the same encounters, so a drift is '
+                        'the node\'s (default 0: never repeat)')
     p.add_argument('--json', metavar='FILE', help='report JSON, rewritten after every scenario')
     return p
 
@@ -111,6 +116,26 @@ def report_lines(rep: Dict[str, Any]) -> List[str]:
             f'{f["p99_us"]:.0f} us ({f["samples"]} samples); last p50 {la["p50_us"]:.0f} us, '
             f'p99 {la["p99_us"]:.0f} us ({la["samples"]}); p99 drift '
             + ('-' if drift is None else f'{100 * drift:+.1f} %'))
+    cpu = rep.get('step_cpu_time')
+    if cpu and cpu['first'] is not None and cpu['first']['p99_us'] is not None:
+        f, la = cpu['first'], cpu['last']
+        drift = cpu['p99_drift']
+        lines.append(
+            f'guidance step CPU time: first p50 {f["p50_us"]:.0f} us, p99 {f["p99_us"]:.0f} us; '
+            f'last p50 {la["p50_us"]:.0f} us, p99 {la["p99_us"]:.0f} us; p99 drift '
+            + ('-' if drift is None else f'{100 * drift:+.1f} %'))
+    for key, what in (('step_time_by_cycle', 'step time'),
+                      ('step_cpu_time_by_cycle', 'step CPU time')):
+        by_cycle = rep.get(key)
+        if not by_cycle or by_cycle['first'] is None or by_cycle['first']['p99_us'] is None:
+            continue
+        f, la = by_cycle['first'], by_cycle['last']
+        drift = by_cycle['p99_drift']
+        lines.append(
+            f'guidance {what}, the same {by_cycle["cycle"]} scenarios: first cycle p50 '
+            f'{f["p50_us"]:.0f} us, p99 {f["p99_us"]:.0f} us ({f["samples"]} samples); cycle '
+            f'{by_cycle["cycles"]} p50 {la["p50_us"]:.0f} us, p99 {la["p99_us"]:.0f} us '
+            f'({la["samples"]}); p99 drift ' + ('-' if drift is None else f'{100 * drift:+.1f} %'))
     errors = rep['error_diagnostics']
     lines.append(f'ERROR diagnostics: {sum(e["count"] for e in errors)}')
     for e in errors:
@@ -142,7 +167,7 @@ def run(args: argparse.Namespace) -> int:
     config = SoakConfig(hours=args.hours, rtf=args.real_time_factor, seed=args.seed,
                         method=args.method, faults=faults, warmup_h=args.warmup_hours,
                         window_h=args.window_hours, sample_period_s=args.sample_period,
-                        report=args.json)
+                        report=args.json, cycle=args.cycle)
     soak = Soak(config, env, progress=lambda line: print(f'{PROG}: {line}', file=sys.stderr,
                                                          flush=True))
     try:

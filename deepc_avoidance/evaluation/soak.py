@@ -13,7 +13,8 @@ nodes and collects three kinds of samples; this module reads and reduces them:
 ``memory_figures`` gives the RSS growth after the warm-up (last sample minus the first sample
 after the warm-up, the largest excursion above it, and a least-squares slope per simulated hour);
 ``drift_figures`` the p50 / p99 step time in the first and the last window of simulated time and
-the relative p99 drift.
+the relative p99 drift; ``cycle_drift_figures`` the same between the first and the last cycle of
+the same scenarios (``--cycle``).
 """
 
 from __future__ import annotations
@@ -129,6 +130,49 @@ def drift_figures(sim_h: Sequence[float], step_us: Sequence[float],
     if first['p99_us'] and last['p99_us'] is not None:
         drift = (last['p99_us'] - first['p99_us']) / first['p99_us']
     return {'window_h': window, 'first': first, 'last': last, 'p99_drift': drift}
+
+
+def cycle_drift_figures(step_run: Sequence[int], step_us: Sequence[float], cycle: int,
+                        runs: int) -> Dict[str, Any]:
+    """
+    Return the step-time drift between the first and the last complete cycle of scenarios.
+
+    With ``--cycle N`` the soak flies the same N scenarios over and over, so the two cycles
+    compared hold the same encounters: a drift is the node's (memory, caches, fragmentation),
+    not a different mix of scenarios, as it may be between two windows of simulated time.
+
+    :param step_run: index of the run of each step-time sample (0, 1, ...).
+    :param step_us: the samples [us].
+    :param cycle: scenarios per cycle (N >= 1).
+    :param runs: runs completed; only complete cycles are compared.
+    :return: ``cycles`` (complete ones), ``first``, ``last`` (each ``runs`` [from, to),
+        ``samples``, ``p50_us``, ``p99_us``) and ``p99_drift``; None figures with fewer than two
+        complete cycles.
+    """
+    complete = runs // cycle if cycle >= 1 else 0
+    out: Dict[str, Any] = {'cycle': cycle, 'cycles': complete, 'first': None, 'last': None,
+                           'p99_drift': None}
+    if complete < 2:
+        return out
+    run = np.asarray(step_run, dtype=int)
+    us = np.asarray(step_us, dtype=float)
+    ok = np.isfinite(us)
+    run, us = run[ok], us[ok]
+
+    def rows(lo: int) -> Dict[str, Any]:
+        sel = us[(run >= lo) & (run < lo + cycle)]
+        row: Dict[str, Any] = {'runs': [lo, lo + cycle], 'samples': int(sel.size),
+                               'p50_us': None, 'p99_us': None}
+        if sel.size:
+            row.update(p50_us=float(np.percentile(sel, 50)),
+                       p99_us=float(np.percentile(sel, 99)))
+        return row
+
+    out['first'], out['last'] = rows(0), rows((complete - 1) * cycle)
+    if out['first']['p99_us'] and out['last']['p99_us'] is not None:
+        out['p99_drift'] = (out['last']['p99_us'] - out['first']['p99_us']) \
+            / out['first']['p99_us']
+    return out
 
 
 def cpu_figures(wall_s: Sequence[float], cpu_s: Sequence[float],

@@ -186,7 +186,8 @@ class GuidanceNode(LifecycleNode):
             problems = params.problems(METHODS) + choice_problems(PARAMETERS, values)
             if problems:
                 return self._failed('configure', 'invalid parameters: ' + '; '.join(problems))
-            self.session = GuidanceSession(params, clock=time.perf_counter)
+            self.session = GuidanceSession(params, clock=time.perf_counter,
+                                           cpu_clock=time.thread_time)
             self._reset_outputs()
             self._input_subscriptions = [
                 self.create_subscription(Odometry, 'odom', self._on_odom,
@@ -212,9 +213,10 @@ class GuidanceNode(LifecycleNode):
             self._last_markers_s = None
             self._zones_drawn_s = None
             self._active = True
-            self._entered('active')
+            self._lifecycle = 'active'
             if self._now_s() > 0.0:             # sim time: nothing to do before /clock runs
-                self._on_timer()
+                self._on_timer()                # first, so the diagnostics tell its state
+            self._entered('active')
         except Exception as exc:  # noqa: B902 - reported as the transition's failure
             self._active = False
             return self._failed('activate', _one_line(exc))

@@ -3,11 +3,15 @@ The soak over DDS: random scenarios back to back through one long-lived guidance
 
 The library of the ``soak`` command. One ``guidance_node`` process lives through the whole
 soak (its memory and CPU are what a long mission meets); each scenario (``scenario_gen``
-seeds S, S+1, ...; the ``--faults`` put over each) is flown by a fresh ``sim_vehicle`` process,
+seeds S, S+1, ..., or S .. S+N-1 over and over with ``cycle`` N; the ``--faults`` put over each) is flown by a fresh ``sim_vehicle`` process,
 which owns simulated time from 0. Between two scenarios the guidance is reset the way a mission
-layer does it, through its lifecycle (deactivate, cleanup, configure, activate: obstacles and
-goal forgotten, subscriptions and timers created anew); the new goal then comes from
-``goal_pose``. A monitor node in this process reads ``/diagnostics`` (step time, ERROR
+layer does it, through its lifecycle (deactivate, cleanup, configure: obstacles and goal
+forgotten, subscriptions and timers created anew); the new goal then comes from ``goal_pose``.
+The guidance is activated once its inactive diagnostics show the new run's odometry (as a
+mission layer activates it when the navigation is up): an active guidance without odometry
+reports ERROR 'no odometry received' (INTERFACE.md), which is right on a vehicle and would
+only count the soak's own start-up order here. It starts with ``autostart:=false`` for the same
+reason. A monitor node in this process reads ``/diagnostics`` (step time, ERROR
 statuses) and samples the processes' RSS and CPU time from /proc every ``sample_period_s`` wall
 seconds. Figures: ``deepc_avoidance.evaluation.soak``.
 """
@@ -45,8 +49,11 @@ from ..sim.faults import overlay_faults
 from ..sim.scenario import parse_scenario, Scenario
 
 RESET_TRANSITIONS = (Transition.TRANSITION_DEACTIVATE, Transition.TRANSITION_CLEANUP,
-                     Transition.TRANSITION_CONFIGURE, Transition.TRANSITION_ACTIVATE)
-"""The lifecycle transitions that reset the guidance between two scenarios."""
+                     Transition.TRANSITION_CONFIGURE)
+"""The lifecycle transitions that reset the guidance between two scenarios (to inactive)."""
+
+ODOMETRY_WAIT_S = 60.0
+"""Wall time the inactive guidance may take to show the new run's odometry [s]."""
 
 SERVICE_TIMEOUT_S = 20.0
 """Wall time a lifecycle transition may take [s]."""
@@ -73,6 +80,7 @@ class SoakConfig:
     :ivar window_h: length of the first / last step-time window [h].
     :ivar sample_period_s: wall seconds between process samples.
     :ivar report: JSON file rewritten after every scenario (None: none).
+    :ivar cycle: fly seeds seed .. seed + cycle - 1 over and over (0: never repeat).
     """
 
     hours: float
@@ -84,6 +92,11 @@ class SoakConfig:
     window_h: float = 1.0
     sample_period_s: float = 2.0
     report: Optional[str] = None
+    cycle: int = 0
+
+    def seed_of(self, run: int) -> int:
+        """Return the scenario seed of run ``run`` (0, 1, ...)."""
+        return self.seed + (run % self.cycle if self.cycle else run)
 
 
 @dataclass
@@ -104,7 +117,11 @@ class SoakMonitor(Node):
         self.in_run = False                 # a sim_vehicle is flying (not: a reset)
         self.step_h: List[float] = []
         self.step_us: List[float] = []
+        self.step_run: List[int] = []       # index of the run of each step-time sample
+        self.step_cpu_us: List[float] = []  # the same samples' CPU time (nan: not reported)
+        self.run_index = 0
         self.errors: List[Any] = []         # (soak time [h], time into the run [s], message)
+        self.odometry_seen = False          # an inactive diagnostic of this run had odometry
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics,
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
         self.change_state = self.create_client(ChangeState, '/guidance_node/change_state')
@@ -119,6 +136,9 @@ class SoakMonitor(Node):
             values = {kv.key: kv.value for kv in status.values}
             if level == D.ERROR:
                 self.errors.append((t_h, run_s, status.message))
+            if (self.in_run and values.get(D.LIFECYCLE) == 'inactive'
+                    and _finite(values.get(D.ODOMETRY_AGE_S))):
+                self.odometry_seen = True
             try:
                 us = float(values.get(D.COMPUTE_TIME_US, 'nan'))
             except ValueError:
@@ -126,6 +146,19 @@ class SoakMonitor(Node):
             if math.isfinite(us) and run_s > 0.0 and self.in_run:
                 self.step_h.append(t_h)
                 self.step_us.append(us)
+                self.step_run.append(self.run_index)
+                self.step_cpu_us.append(_number(values.get(D.COMPUTE_CPU_TIME_US)))
+
+
+def _number(text: Optional[str]) -> float:
+    try:
+        return float(text) if text is not None else math.nan
+    except ValueError:
+        return math.nan
+
+
+def _finite(text: Optional[str]) -> bool:
+    return math.isfinite(_number(text))
 
 
 def soak_scenario(seed: int, faults: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
@@ -226,7 +259,8 @@ class Soak:
     def _start_guidance(self, scenario: Scenario) -> None:
         self.guidance_values = scenario_values(scenario)
         self._glog = open(os.path.join(self.workdir, 'guidance.log'), 'wb')
-        self.guidance = subprocess.Popen(guidance_command(scenario, self.config.method),
+        cmd = guidance_command(scenario, self.config.method) + ['-p', 'autostart:=false']
+        self.guidance = subprocess.Popen(cmd,
                                          env=self.env, cwd=PACKAGE_ROOT, stdout=self._glog,
                                          stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         up_by = time.monotonic() + 60.0
@@ -245,18 +279,19 @@ class Soak:
         raw = soak_scenario(seed, cfg.faults)
         scenario = parse_scenario(raw)
         if self.guidance is None:
-            self._start_guidance(scenario)
+            self._start_guidance(scenario)      # unconfigured (autostart:=false)
+            self._transition(Transition.TRANSITION_CONFIGURE)
         else:
             if scenario_values(scenario) != self.guidance_values:
                 raise ClosedLoopError(f'{scenario.name}: vehicle parameters differ from the '
                                       f'first scenario (the soak keeps one guidance_node)')
             for transition in RESET_TRANSITIONS:
                 self._transition(transition)
-            # diagnostics the activation published (stamped with the previous run's end) may
-            # arrive after the answer: take them now, as the reset's, before the next run
-            end = time.monotonic() + 0.3
-            while time.monotonic() < end:
-                self._spin(0.05)
+        # diagnostics the reset published (stamped with the previous run's end) may arrive
+        # after the answer: take them now, as the reset's, before the next run
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            self._spin(0.05)
         path = os.path.join(self.workdir, 'scenario.yaml')
         with open(path, 'w', encoding='utf-8') as f:
             yaml.safe_dump(raw, f)
@@ -272,8 +307,10 @@ class Soak:
         with open(os.path.join(self.workdir, 'sim.log'), 'wb') as slog:
             sim = subprocess.Popen(cmd, env=self.env, cwd=PACKAGE_ROOT, stdout=slog,
                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            self.monitor.odometry_seen = False
             self.monitor.in_run = True
             try:
+                self._activate_on_odometry(sim)
                 timeout_s = 120.0 + 3.0 * scenario.max_time / cfg.rtf
                 start = time.monotonic()
                 while sim.poll() is None:
@@ -308,19 +345,31 @@ class Soak:
         self.runs.append(row)
         return row
 
+    def _activate_on_odometry(self, sim: subprocess.Popen) -> None:
+        """Activate the guidance once its inactive diagnostics show the run's odometry."""
+        deadline = time.monotonic() + ODOMETRY_WAIT_S
+        while not self.monitor.odometry_seen:
+            self._spin(0.005)
+            self._check_guidance()
+            if sim.poll() is not None:
+                return                          # reported by the caller (exit status, log)
+            if time.monotonic() > deadline:
+                raise ClosedLoopError(f'guidance_node showed no odometry of the run within '
+                                      f'{ODOMETRY_WAIT_S:.0f} s')
+        self._transition(Transition.TRANSITION_ACTIVATE)
+
     def run(self) -> Dict[str, Any]:
         """Fly until ``hours`` of simulated time; return the report (also on a failure)."""
         cfg = self.config
-        seed = cfg.seed
         try:
             while self.monitor.offset_s < cfg.hours * 3600.0:
-                row = self.fly(seed)
+                self.monitor.run_index = len(self.runs)
+                row = self.fly(cfg.seed_of(len(self.runs)))
                 self.progress(
                     f'{row["scenario"]}: reached={row["reached"]} collision={row["collision"]} '
                     f'clearance={row["min_clearance"]:.1f} m, {row["duration"]:.0f} s in '
                     f'{row["wall_time_s"]:.1f} s wall; soak {self.monitor.offset_s / 3600:.2f}'
                     f' / {cfg.hours:g} h simulated')
-                seed += 1
                 if cfg.report:
                     self.write_report()
         except ClosedLoopError as exc:
@@ -356,7 +405,8 @@ class Soak:
             'wall_h': wall_s / 3600.0,
             'real_time_factor_set': cfg.rtf,
             'real_time_factor_overall': sim_s / wall_s if wall_s > 0 else None,
-            'seeds': [cfg.seed, cfg.seed + len(self.runs) - 1] if self.runs else [],
+            'seeds': [cfg.seed, max(r['seed'] for r in self.runs)] if self.runs else [],
+            'cycle': cfg.cycle,
             'method': cfg.method,
             'faults': dict(cfg.faults) if cfg.faults else None,
             'runs': len(self.runs),
@@ -370,6 +420,14 @@ class Soak:
             'nodes': nodes,
             'step_time': figures.drift_figures(self.monitor.step_h, self.monitor.step_us,
                                                cfg.window_h),
+            'step_cpu_time': figures.drift_figures(self.monitor.step_h,
+                                                   self.monitor.step_cpu_us, cfg.window_h),
+            'step_time_by_cycle': (figures.cycle_drift_figures(
+                self.monitor.step_run, self.monitor.step_us, cfg.cycle, len(self.runs))
+                if cfg.cycle else None),
+            'step_cpu_time_by_cycle': (figures.cycle_drift_figures(
+                self.monitor.step_run, self.monitor.step_cpu_us, cfg.cycle, len(self.runs))
+                if cfg.cycle else None),
             'step_samples': len(self.monitor.step_us),
             'error_diagnostics': figures.error_summary(self.monitor.errors),
             'failure': self.failure,
