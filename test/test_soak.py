@@ -56,6 +56,7 @@ def test_cycle_drift_compares_the_same_scenarios_first_and_last():
     assert fig['first']['runs'] == [0, 3] and fig['last']['runs'] == [9, 12]
     assert fig['first']['samples'] == fig['last']['samples'] == 150
     assert fig['p99_drift'] == pytest.approx(0.0)
+    assert [c['runs'] for c in fig['per_cycle']] == [[0, 3], [3, 6], [6, 9], [9, 12]]
     slower = [u * (1.25 if r >= 9 else 1.0) for r, u in zip(runs, us)]
     assert soak.cycle_drift_figures(runs, slower, 3, 13)['p99_drift'] == pytest.approx(0.25)
     assert soak.cycle_drift_figures(runs, us, 3, 5)['p99_drift'] is None   # one cycle only

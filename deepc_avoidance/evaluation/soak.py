@@ -146,12 +146,13 @@ def cycle_drift_figures(step_run: Sequence[int], step_us: Sequence[float], cycle
     :param cycle: scenarios per cycle (N >= 1).
     :param runs: runs completed; only complete cycles are compared.
     :return: ``cycles`` (complete ones), ``first``, ``last`` (each ``runs`` [from, to),
-        ``samples``, ``p50_us``, ``p99_us``) and ``p99_drift``; None figures with fewer than two
-        complete cycles.
+        ``samples``, ``p50_us``, ``p99_us``), ``p99_drift`` and ``per_cycle`` (the same row
+        for every complete cycle, the trend between the two); None figures (``per_cycle``
+        empty) with fewer than two complete cycles.
     """
     complete = runs // cycle if cycle >= 1 else 0
     out: Dict[str, Any] = {'cycle': cycle, 'cycles': complete, 'first': None, 'last': None,
-                           'p99_drift': None}
+                           'p99_drift': None, 'per_cycle': []}
     if complete < 2:
         return out
     run = np.asarray(step_run, dtype=int)
@@ -168,7 +169,8 @@ def cycle_drift_figures(step_run: Sequence[int], step_us: Sequence[float], cycle
                        p99_us=float(np.percentile(sel, 99)))
         return row
 
-    out['first'], out['last'] = rows(0), rows((complete - 1) * cycle)
+    out['per_cycle'] = [rows(k * cycle) for k in range(complete)]
+    out['first'], out['last'] = out['per_cycle'][0], out['per_cycle'][-1]
     if out['first']['p99_us'] and out['last']['p99_us'] is not None:
         out['p99_drift'] = (out['last']['p99_us'] - out['first']['p99_us']) \
             / out['first']['p99_us']
