@@ -105,6 +105,12 @@ def test_lifecycle_states_publish_what_the_contract_says():
         assert first_s < PERIOD_S, first_s
         expected = tangent_course((0.0, 3.0), (100.0, 0.0), R_ZONE_M)
         assert h.got['course'][0][1].data == pytest.approx(expected, abs=1e-6)
+        # the activation's own diagnostics tell the state of its first step: odometry was
+        # fresh, so no ERROR "no odometry received" (a mission layer would count it a fault)
+        h.spin(1.0, odom=POSE, until=lambda: h.got['diagnostics'])
+        levels = [(ord(st.level) if isinstance(st.level, bytes) else st.level, st.message)
+                  for _, m in h.got['diagnostics'] for st in m.status]
+        assert levels and all(level < 2 for level, _ in levels), levels
         h.spin(1.0, odom=POSE, until=lambda: h.got['markers'])
         assert h.got['markers']
         assert h.diagnostics()[2]['lifecycle'] == 'active'
