@@ -62,6 +62,16 @@ def test_cycle_drift_compares_the_same_scenarios_first_and_last():
     assert soak.cycle_drift_figures(runs, us, 3, 5)['p99_drift'] is None   # one cycle only
 
 
+def test_cycle_trend_separates_a_drift_from_the_scatter_of_single_cycles():
+    flat = [{'p99_us': 1000.0 + (60.0 if k % 2 else -60.0)} for k in range(24)]   # +-6 %
+    fig = soak.cycle_trend(flat)
+    assert fig['cycles'] == 24 and abs(fig['fitted_drift']) < 0.02
+    assert fig['scatter'] == pytest.approx(0.06, rel=0.05)
+    growing = [{'p99_us': 1000.0 * (1.0 + 0.2 * k / 23)} for k in range(24)]     # +20 %
+    assert soak.cycle_trend(growing)['fitted_drift'] == pytest.approx(0.2)
+    assert soak.cycle_trend(growing[:2])['fitted_drift'] is None
+
+
 def test_proc_samples_of_this_process_and_of_a_fake_one(tmp_path):
     rss_kib, cpu_s = soak.read_proc(os.getpid())
     assert rss_kib > 1000.0 and cpu_s > 0.0

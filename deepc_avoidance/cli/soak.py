@@ -136,6 +136,14 @@ def report_lines(rep: Dict[str, Any]) -> List[str]:
             f'{f["p50_us"]:.0f} us, p99 {f["p99_us"]:.0f} us ({f["samples"]} samples); cycle '
             f'{by_cycle["cycles"]} p50 {la["p50_us"]:.0f} us, p99 {la["p99_us"]:.0f} us '
             f'({la["samples"]}); p99 drift ' + ('-' if drift is None else f'{100 * drift:+.1f} %'))
+        trend = by_cycle.get('p99_trend') or {}
+        if trend.get('fitted_drift') is not None:
+            lines.append(
+                f'  p99 trend over the {trend["cycles"]} cycles (least squares): '
+                f'{trend["fitted_first_us"]:.0f} -> {trend["fitted_last_us"]:.0f} us, drift '
+                f'{100 * trend["fitted_drift"]:+.1f} % (slope {trend["slope_us_per_cycle"]:+.1f}'
+                f' +- {trend["slope_se_us"]:.1f} us per cycle), scatter of single cycles '
+                f'{100 * trend["scatter"]:.1f} %')
     errors = rep['error_diagnostics']
     lines.append(f'ERROR diagnostics: {sum(e["count"] for e in errors)}')
     for e in errors:

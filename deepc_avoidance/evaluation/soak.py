@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -146,9 +146,10 @@ def cycle_drift_figures(step_run: Sequence[int], step_us: Sequence[float], cycle
     :param cycle: scenarios per cycle (N >= 1).
     :param runs: runs completed; only complete cycles are compared.
     :return: ``cycles`` (complete ones), ``first``, ``last`` (each ``runs`` [from, to),
-        ``samples``, ``p50_us``, ``p99_us``), ``p99_drift`` and ``per_cycle`` (the same row
-        for every complete cycle, the trend between the two); None figures (``per_cycle``
-        empty) with fewer than two complete cycles.
+        ``samples``, ``p50_us``, ``p99_us``), ``p99_drift``, ``per_cycle`` (the same row
+        for every complete cycle, the trend between the two) and ``p99_trend``
+        (:func:`cycle_trend` of the cycles' p99); None figures (``per_cycle`` empty, no
+        ``p99_trend``) with fewer than two complete cycles.
     """
     complete = runs // cycle if cycle >= 1 else 0
     out: Dict[str, Any] = {'cycle': cycle, 'cycles': complete, 'first': None, 'last': None,
@@ -171,9 +172,43 @@ def cycle_drift_figures(step_run: Sequence[int], step_us: Sequence[float], cycle
 
     out['per_cycle'] = [rows(k * cycle) for k in range(complete)]
     out['first'], out['last'] = out['per_cycle'][0], out['per_cycle'][-1]
+    out['p99_trend'] = cycle_trend(out['per_cycle'])
     if out['first']['p99_us'] and out['last']['p99_us'] is not None:
         out['p99_drift'] = (out['last']['p99_us'] - out['first']['p99_us']) \
             / out['first']['p99_us']
+    return out
+
+
+def cycle_trend(per_cycle: Sequence[Mapping[str, Any]], key: str = 'p99_us') -> Dict[str, Any]:
+    """
+    Return the least-squares trend of one per-cycle figure over the soak.
+
+    The p99 of one cycle rests on its slowest 1 % of samples (about 36 of 3600 at one sample
+    per simulated second), so two single cycles differ by several per cent by chance; a line
+    through every cycle separates a drift from that scatter.
+
+    :param per_cycle: rows of :func:`cycle_drift_figures` ``per_cycle``.
+    :param key: the figure (``p99_us`` or ``p50_us``).
+    :return: ``cycles``, ``slope_us_per_cycle``, ``fitted_first_us``, ``fitted_last_us``,
+        ``fitted_drift`` (fitted last / fitted first - 1), ``scatter`` (RMS residual / mean) and
+        ``slope_se_us`` (its standard error); None figures with fewer than three cycles.
+    """
+    y = np.asarray([row[key] for row in per_cycle if row.get(key) is not None], dtype=float)
+    out: Dict[str, Any] = dict.fromkeys(('slope_us_per_cycle', 'fitted_first_us',
+                                         'fitted_last_us', 'fitted_drift', 'scatter',
+                                         'slope_se_us'))
+    out['cycles'] = int(y.size)
+    if y.size < 3:
+        return out
+    x = np.arange(y.size, dtype=float)
+    slope, icept = np.polyfit(x, y, 1)
+    fit = icept + slope * x
+    res = y - fit
+    se = math.sqrt(float(res @ res) / (y.size - 2) / float(((x - x.mean()) ** 2).sum()))
+    out.update(slope_us_per_cycle=float(slope), fitted_first_us=float(fit[0]),
+               fitted_last_us=float(fit[-1]),
+               fitted_drift=float(fit[-1] / fit[0] - 1.0) if fit[0] > 0.0 else None,
+               scatter=float(np.sqrt(np.mean(res * res)) / np.mean(y)), slope_se_us=se)
     return out
 
 
