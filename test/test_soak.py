@@ -123,6 +123,13 @@ def test_help_and_report_lines():
            'not_as_expected': [], 'failure': 'guidance_node exited with status 1: boom'}
     lines = soak_cli.report_lines(rep)
     assert lines[-1] == 'failure: guidance_node exited with status 1: boom'
+    # a cycled soak prints the first / last cycle and the trend through every cycle
+    runs = [r for r in range(12) for _ in range(50)]
+    us = [100.0 * (1.0 + 0.1 * r // 3) + (k % 10) for k, r in enumerate(runs)]
+    rep['step_time_by_cycle'] = soak.cycle_drift_figures(runs, us, cycle=3, runs=12)
+    text = '\n'.join(soak_cli.report_lines(rep))
+    assert 'guidance step time, the same 3 scenarios: first cycle p50' in text
+    assert 'p99 trend over the 4 cycles (least squares)' in text, text
 
 
 @pytest.mark.integration

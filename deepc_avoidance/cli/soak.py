@@ -74,13 +74,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--cycle', type=non_negative_int, default=0, metavar='N',
                    help='fly seeds S .. S+N-1 over and over, and compare the step time of the '
                         'first and the last complete cycle: the same encounters, so a drift is '
-                        'the node\'s (default 0: never repeat)')
+                        "the node's (default 0: never repeat)")
     p.add_argument('--json', metavar='FILE', help='report JSON, rewritten after every scenario')
     return p
 
 
 def _mib(value: Optional[float]) -> str:
     return '-' if value is None else f'{value:.1f}'
+
+
+def _drift_line(head: str, fig: Dict[str, Any], first: str, last: str) -> str:
+    """Return one step-time line: p50 / p99 of the first and the last part, the p99 drift."""
+    def part(name: str, row: Dict[str, Any]) -> str:
+        return (f'{name} p50 {row["p50_us"]:.0f} us, p99 {row["p99_us"]:.0f} us '
+                f'({row["samples"]} samples)')
+    drift = fig['p99_drift']
+    return (f'{head}: {part(first, fig["first"])}; {part(last, fig["last"])}; p99 drift '
+            + ('-' if drift is None else f'{100 * drift:+.1f} %'))
 
 
 def report_lines(rep: Dict[str, Any]) -> List[str]:
@@ -109,33 +119,18 @@ def report_lines(rep: Dict[str, Any]) -> List[str]:
             f'per simulated h')
     st = rep['step_time']
     if st['first'] is not None:
-        f, la = st['first'], st['last']
-        drift = st['p99_drift']
-        lines.append(
-            f'guidance step time: first {st["window_h"]:.2f} h p50 {f["p50_us"]:.0f} us, p99 '
-            f'{f["p99_us"]:.0f} us ({f["samples"]} samples); last p50 {la["p50_us"]:.0f} us, '
-            f'p99 {la["p99_us"]:.0f} us ({la["samples"]}); p99 drift '
-            + ('-' if drift is None else f'{100 * drift:+.1f} %'))
+        lines.append(_drift_line('guidance step time', st, f'first {st["window_h"]:.2f} h',
+                                 'last'))
     cpu = rep.get('step_cpu_time')
     if cpu and cpu['first'] is not None and cpu['first']['p99_us'] is not None:
-        f, la = cpu['first'], cpu['last']
-        drift = cpu['p99_drift']
-        lines.append(
-            f'guidance step CPU time: first p50 {f["p50_us"]:.0f} us, p99 {f["p99_us"]:.0f} us; '
-            f'last p50 {la["p50_us"]:.0f} us, p99 {la["p99_us"]:.0f} us; p99 drift '
-            + ('-' if drift is None else f'{100 * drift:+.1f} %'))
+        lines.append(_drift_line('guidance step CPU time', cpu, 'first', 'last'))
     for key, what in (('step_time_by_cycle', 'step time'),
                       ('step_cpu_time_by_cycle', 'step CPU time')):
         by_cycle = rep.get(key)
         if not by_cycle or by_cycle['first'] is None or by_cycle['first']['p99_us'] is None:
             continue
-        f, la = by_cycle['first'], by_cycle['last']
-        drift = by_cycle['p99_drift']
-        lines.append(
-            f'guidance {what}, the same {by_cycle["cycle"]} scenarios: first cycle p50 '
-            f'{f["p50_us"]:.0f} us, p99 {f["p99_us"]:.0f} us ({f["samples"]} samples); cycle '
-            f'{by_cycle["cycles"]} p50 {la["p50_us"]:.0f} us, p99 {la["p99_us"]:.0f} us '
-            f'({la["samples"]}); p99 drift ' + ('-' if drift is None else f'{100 * drift:+.1f} %'))
+        lines.append(_drift_line(f'guidance {what}, the same {by_cycle["cycle"]} scenarios',
+                                 by_cycle, 'first cycle', f'cycle {by_cycle["cycles"]}'))
         trend = by_cycle.get('p99_trend') or {}
         if trend.get('fitted_drift') is not None:
             lines.append(

@@ -1,19 +1,19 @@
 """
 The soak over DDS: random scenarios back to back through one long-lived guidance_node.
 
-The library of the ``soak`` command. One ``guidance_node`` process lives through the whole
-soak (its memory and CPU are what a long mission meets); each scenario (``scenario_gen``
-seeds S, S+1, ..., or S .. S+N-1 over and over with ``cycle`` N; the ``--faults`` put over each) is flown by a fresh ``sim_vehicle`` process,
-which owns simulated time from 0. Between two scenarios the guidance is reset the way a mission
-layer does it, through its lifecycle (deactivate, cleanup, configure: obstacles and goal
-forgotten, subscriptions and timers created anew); the new goal then comes from ``goal_pose``.
-The guidance is activated once its inactive diagnostics show the new run's odometry (as a
-mission layer activates it when the navigation is up): an active guidance without odometry
-reports ERROR 'no odometry received' (INTERFACE.md), which is right on a vehicle and would
-only count the soak's own start-up order here. It starts with ``autostart:=false`` for the same
-reason. A monitor node in this process reads ``/diagnostics`` (step time, ERROR
-statuses) and samples the processes' RSS and CPU time from /proc every ``sample_period_s`` wall
-seconds. Figures: ``deepc_avoidance.evaluation.soak``.
+The library of the ``soak`` command. One ``guidance_node`` process lives through the whole soak
+(its memory and CPU are what a long mission meets); each scenario (``scenario_gen`` seeds S, S+1,
+..., or S .. S+N-1 over and over with ``cycle`` N; the ``--faults`` put over each) is flown by a
+fresh ``sim_vehicle`` process, which owns simulated time from 0. Between two scenarios the guidance
+is reset the way a mission layer does it, through its lifecycle (deactivate, cleanup, configure:
+obstacles and goal forgotten, subscriptions and timers created anew); the new goal then comes from
+``goal_pose``. The guidance is activated once its inactive diagnostics show the new run's odometry
+(as a mission layer activates it when the navigation is up): an active guidance without odometry
+reports ERROR 'no odometry received' (INTERFACE.md), which is right on a vehicle and would only
+count the soak's own start-up order here. It starts with ``autostart:=false`` for the same reason.
+A monitor node in this process reads ``/diagnostics`` (step time, ERROR statuses) and samples the
+processes' RSS and CPU time from /proc every ``sample_period_s`` wall seconds. Figures:
+``deepc_avoidance.evaluation.soak``.
 """
 
 from __future__ import annotations
