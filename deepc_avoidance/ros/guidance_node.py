@@ -213,7 +213,6 @@ class GuidanceNode(LifecycleNode):
             self._last_markers_s = None
             self._zones_drawn_s = None
             self._active = True
-            self._lifecycle = 'active'
             if self._now_s() > 0.0:             # sim time: nothing to do before /clock runs
                 self._on_timer()                # first, so the diagnostics tell its state
             self._entered('active')

@@ -139,10 +139,7 @@ class SoakMonitor(Node):
             if (self.in_run and values.get(D.LIFECYCLE) == 'inactive'
                     and _finite(values.get(D.ODOMETRY_AGE_S))):
                 self.odometry_seen = True
-            try:
-                us = float(values.get(D.COMPUTE_TIME_US, 'nan'))
-            except ValueError:
-                us = math.nan
+            us = _number(values.get(D.COMPUTE_TIME_US))
             if math.isfinite(us) and run_s > 0.0 and self.in_run:
                 self.step_h.append(t_h)
                 self.step_us.append(us)
