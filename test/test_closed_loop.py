@@ -286,7 +286,8 @@ def test_deleteall_publisher_flies_like_an_add_only_one_over_dds(tmp_path, vy_mp
         summary = tmp_path / f'{style}.json'
         # at a quarter of the usual real-time factor: DDS timing under load moves the
         # clearance of one run by up to 0.7 m at 40x and 0.4 m at 20x (measured at load 5),
-        # 0.02 m at 10x (offline, identical detections: 0.000 m)
+        # 0.02 m at 10x, but 0.74 m at 10x with two test suites at once (offline, identical
+        # detections: 0.000 m)
         proc = _closed_loop(['--scenario', scenario, '--summary', str(summary),
                              '--real-time-factor', str(RTF / 4.0)])
         assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -295,8 +296,11 @@ def test_deleteall_publisher_flies_like_an_add_only_one_over_dds(tmp_path, vy_mp
         assert row['reached'] and not row['collision'], row
     # Over DDS the two runs are not bit-identical (message timing), but the same encounter:
     # with the velocities lost (the defect) the clearance fell from 12.5 to 7.0 m at 1.0 m/s
-    # and from 7.4 to 3.3 m at 1.2 m/s offline.
-    assert abs(rows['add']['min_clearance'] - rows['deleteall']['min_clearance']) <= 0.5, rows
+    # and from 7.4 to 3.3 m at 1.2 m/s offline. The bound is half the smaller of those two
+    # drops (4.1 m), so the defect fails it and timing alone does not: two test suites at once
+    # on 2 cores moved one run by 0.74 m at 10x (.ci/stress, session 16), past the 0.5 m this
+    # bound was before.
+    assert abs(rows['add']['min_clearance'] - rows['deleteall']['min_clearance']) <= 2.0, rows
 
 
 @pytest.mark.integration
