@@ -1,8 +1,11 @@
 """Common zones opened around the vehicle, the way out of them, dead ends and traps.
 
 A merge never swallows the vehicle: a common zone that forms (its member set is new) while the
-vehicle is inside it is *opened* — its members are used as separate zones (§2.5) — until the
-vehicle is outside its ellipse; then it closes and is passed as one zone. While it is open the
+vehicle is inside it, or that grows over it (the same members, the vehicle outside it at the
+previous build and inside now: a raw sonar's tracks grow as more of a body is seen, scan Monte
+Carlo seeds 53 and 189), is *opened* — its members are used as separate zones (§2.5) — until
+the vehicle is outside its ellipse; then it closes and is passed as one zone. One the vehicle
+drives into is not opened: its escape leads out. While it is open the
 vehicle follows the way out through free water (``geometry.free_space``): a grid outside every
 single zone, the cost-to-go to the exits outside the common zone, the farthest cell of the way
 seen in a straight line as the target. A seam between overlapping zones is never a passage.
@@ -79,6 +82,7 @@ class OpenedZones:
         """Start with nothing open and nothing remembered."""
         self.open: frozenset = frozenset()
         self._known: frozenset = frozenset()        # merged keys of the previous update
+        self._rows: Dict[str, Row] = {}             # their rows then (a zone that grew)
         self._opened_at: Dict[str, float] = {}      # open zone -> distance to goal then [m]
         # common zone -> (its static walls, its row, dead end)
         self._kept: Dict[str, Tuple[Tuple[Obstacle, ...], Row, bool]] = {}
@@ -100,6 +104,7 @@ class OpenedZones:
     def reset(self) -> None:
         """Forget what is open and the way out (kept walls: ``forget_kept``)."""
         self.open = self._known = frozenset()
+        self._rows = {}
         self._maps = {}
         self._go_on = {}
         self._route = set()
@@ -170,14 +175,19 @@ class OpenedZones:
         Returns the new set of open zones when it changed, else None. A zone left farther
         from the goal than the vehicle was when it opened becomes a dead end.
         """
-        if not self.open and merged_keys <= self._known:
+        before, self._rows = self._rows, {z.key: row for z, row in merged}
+        grew = {z.key for z, row in merged
+                if z.key in before and before[z.key] is not row
+                and radial_distance_point(px, py, row) < 0.0
+                <= radial_distance_point(px, py, before[z.key])}
+        if not self.open and merged_keys <= self._known and not grew:
             self._known = merged_keys
             return None
         opened = set()
         dist_goal = math.hypot(goal[0] - px, goal[1] - py)
         for z, row in merged:
             inside = radial_distance_point(px, py, row) < 0.0
-            if inside and (z.key in self.open or z.key not in self._known):
+            if inside and (z.key in self.open or z.key not in self._known or z.key in grew):
                 opened.add(z.key)
                 self._opened_at.setdefault(z.key, dist_goal)
                 self._keep_walls(z, row, obstacles)
