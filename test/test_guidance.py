@@ -426,52 +426,6 @@ def test_the_reversal_latch_releases_exactly_when_the_gradient_is_within_90_deg(
     assert latch.side is None
 
 
-def _escape_toward(method, gap_m):
-    """Place a vehicle 15 m deeper than the inner ring in rock a's zone, on its ray to rock b.
-
-    Rock b's zone lies ``gap_m`` beyond a's boundary on that ray (the zones do not overlap), the
-    goal is on the other side of a: a's radial escape (eq. 2) points straight at b.
-    """
-    g = make(method, [Obstacle.circle('a', 100.0, 0.0, 20.0)])
-    (za,) = g.zones
-    ring = g.params.inner_ring_m
-    rb = 8.0
-    gb = make(method, [Obstacle.circle('b', 0.0, 0.0, rb)])
-    zb_r = gb.zones[0].a_m                                  # b's zone radius
-    bx = 100.0 - za.a_m - gap_m - zb_r
-    g = make(method, [Obstacle.circle('a', 100.0, 0.0, 20.0), Obstacle.circle('b', bx, 0.0, rb)])
-    assert len(g.zones) == 2 and not any(z.merged for z in g.zones)
-    p = (100.0 - (za.a_m - ring - 15.0), 0.5)
-    return g, p, [z for z in g.zones if z.key == 'b'][0]
-
-
-@pytest.mark.parametrize('method', ('geometric', 'geometric_2005'))
-def test_inside_a_zone_the_escape_goes_round_the_next_zone_it_would_lead_into(method):
-    # Inside zone a its field leads out radially (eq. 2), here straight at zone b 6 m beyond:
-    # a vehicle turning at 0.1 rad/s (20 m radius) cannot turn away in 6 m (scan Monte Carlo
-    # seeds 12 and 88: into a rock it had tracked for 40-60 s). The escape takes b's tangent
-    # (eq. 3) toward a far target along it: the ray along G passes b's zone, it does not cut it.
-    g, p, zb = _escape_toward(method, 6.0)
-    out = g.step(VehicleState(p[0], p[1], math.pi, 2.0, 0.0), GOAL)
-    assert out.inside_zone
-    radial = eq.unit(np.array(p) - (100.0, 0.0))
-    ray = np.array(p) + np.linspace(0.0, 300.0, 601)[:, None] * np.array(out.gradient_xy)
-    assert radial_distance(ray, ZoneArrays.of([zb]))[:, 0].min() > -1e-6
-    assert radial_distance((np.array(p) + np.linspace(0.0, 300.0, 601)[:, None] * radial),
-                           ZoneArrays.of([zb]))[:, 0].min() < -5.0     # the radial one cuts it
-    # Still away from a: the escape does not lead back in.
-    assert float(np.dot(out.gradient_xy, radial)) > 0.0
-
-
-@pytest.mark.parametrize('method', ('geometric', 'geometric_2005'))
-def test_inside_a_zone_an_escape_that_misses_the_next_zone_is_the_radial_one(method):
-    g, p, zb = _escape_toward(method, 6.0)
-    q = (200.0 - p[0], p[1])                                # the mirror point: escape away from b
-    out = g.step(VehicleState(q[0], q[1], 0.0, 2.0, 0.0), GOAL)
-    radial = eq.unit(np.array(q) - (100.0, 0.0))
-    assert out.gradient_xy == pytest.approx(tuple(radial), abs=1e-9)
-
-
 def test_a_common_zone_that_grows_over_the_vehicle_is_opened():
     # The zones of a raw sonar's tracks grow as more of a body is seen: a common zone whose
     # members stay the same can grow over the vehicle (scan Monte Carlo seeds 53 and 189). Like

@@ -8,13 +8,7 @@ into their members) and evaluates the unit gradient G there:
   reference), and the two are blended within +-d_line_max of the boundary line so that G is
   continuous when the nearest zone changes;
 * inside a merged zone (§2.6, last paragraph) the sector 3 direction blends the common zone's
-  outward normal with the radial escape from its nearest member (``merged_escape``);
-* inside zone m and outside n, m's escape is steered round n where n blocks it
-  (``_escape_around``: n's field toward a far target along the escape, eqs. 3-4, blended in
-  with the depth in m): the radial escape of eq. (2) ignores what lies its way, and with the
-  raw sonar a zone that grew over the vehicle sent it out straight into a rock it had tracked
-  for 40-60 s (scan Monte Carlo seeds 12 and 88). Where n does not block the escape it is
-  unchanged.
+  outward normal with the radial escape from its nearest member (``merged_escape``).
 
 ``field`` evaluates many points at once (numpy) with the side each point lies on;
 ``field_point`` evaluates one point in plain float arithmetic (numpy's per-call overhead
@@ -35,9 +29,6 @@ import numpy as np
 
 Pair = Tuple[int, float, int, float]
 """Nearest and second nearest zone: (index, radial distance [m], index, distance [m])."""
-
-ESCAPE_TARGET_M = 1.0e4
-"""Distance [m] of the target along an escape that another zone's field is steered toward."""
 
 PointField = Tuple[float, float, int, int, float]
 """(G_x, G_y, sector, nearest zone index, distance to it [m]) at one point."""
@@ -92,12 +83,6 @@ class FieldEvaluator:
             g_m = np.where(in_member[:, None], inside_dir, g_m)
         if nn is None:
             return g_m
-        d_m_raw, d_n_raw = d[rows, m], d[rows, nn]
-        around = (d_m_raw < 0.0) & (d_n_raw >= 0.0)
-        if p.method != 'dipole' and np.any(around):
-            g_m = g_m.copy()
-            g_m[around] = self._escape_around_many(points[around], g_m[around],
-                                                   d_m_raw[around], nn[around])
         g_n, _ = zone_field(p.method, points, goal, za, nn, circulation(nn), self._ring_m)
         d_m = np.maximum(d[rows, m], 0.0)
         d_n = np.maximum(d[rows, nn], 0.0)
@@ -143,41 +128,6 @@ class FieldEvaluator:
                 normal if np.linalg.norm(normal) > 0.5 else np.array([1.0, 0.0]))
             in_member[i] = dm[j] < 0.0
         return out, in_member
-
-    def _escape_around(self, px: float, py: float, ax: float, ay: float, d_m: float,
-                       row_n: Tuple[float, ...]) -> Tuple[float, float]:
-        """Deflect the escape (ax, ay) from the zone the point is in around the next zone.
-
-        Inside zone m its field leads out radially (eq. 2), whatever lies that way: zone n's
-        field is evaluated toward a far target along the escape, which equals the escape where
-        n does not block it (eq. 4 toward that target) and follows n's tangent (eq. 3) where it
-        does; it is blended in with the depth inside m (0 at m's boundary, so G stays
-        continuous there; fully from ``inner_ring_m`` deep).
-        """
-        ex, ey = px + ESCAPE_TARGET_M * ax, py + ESCAPE_TARGET_M * ay
-        cx, cy = row_n[0], row_n[1]
-        ux, uy = ex - cx, ey - cy
-        offset = ux * (py - cy) - uy * (px - cx)
-        circulation = -1.0 if offset >= 0.0 else 1.0      # left of the axis -> clockwise
-        fx, fy, _ = zone_field_point(self.params.method, px, py, ex, ey, *row_n, circulation,
-                                     self._ring_m)
-        w = min(1.0, -d_m / max(self.params.inner_ring_m, 1e-6))
-        wx, wy = w * fx + (1.0 - w) * ax, w * fy + (1.0 - w) * ay
-        n = math.hypot(wx, wy)
-        return (wx / n, wy / n) if n > 1e-9 else (ax, ay)
-
-    def _escape_around_many(self, points: np.ndarray, g_m: np.ndarray, d_m: np.ndarray,
-                            nn: np.ndarray) -> np.ndarray:
-        """``_escape_around`` for many points (the same arithmetic, vectorised)."""
-        target = points + ESCAPE_TARGET_M * g_m
-        c = self.za.centre[nn]
-        offset = eq.cross(target - c, points - c)
-        circulation = -np.where(offset >= 0.0, 1.0, -1.0)
-        f, _ = zone_field(self.params.method, points, target, self.za, nn, circulation,
-                          self._ring_m)
-        w = np.minimum(1.0, -d_m / max(self.params.inner_ring_m, 1e-6))[:, None]
-        out = eq.unit(w * f + (1.0 - w) * g_m)
-        return np.where(np.linalg.norm(out, axis=-1, keepdims=True) > 0.5, out, g_m)
 
     # --- one point -------------------------------------------------------------------------
     def nearest_two(self, px: float, py: float) -> Pair:
@@ -231,8 +181,6 @@ class FieldEvaluator:
             ax, ay = inside_dir
         if nn < 0:
             return ax, ay, sector, m, d_m
-        if d_m < 0.0 and d_n >= 0.0 and p.method != 'dipole':
-            ax, ay = self._escape_around(px, py, ax, ay, d_m, za.rows[nn])
         bx, by, _ = zone_field_point(p.method, px, py, gx, gy, *za.rows[nn], -side(nn),
                                      self._ring_m)
         row_m, row_n = za.rows[m], za.rows[nn]
