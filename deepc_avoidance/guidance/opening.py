@@ -170,7 +170,7 @@ class OpenedZones:
     # --- opening and closing ---------------------------------------------------------------
     def update(self, px: float, py: float, goal: Tuple[float, float], merged: Merged,
                merged_keys: frozenset, obstacles: Sequence[Obstacle]) -> Optional[frozenset]:
-        """Open common zones that formed around the vehicle; close those it has left.
+        """Open common zones that formed around or grew over the vehicle; close those it left.
 
         Returns the new set of open zones when it changed, else None. A zone left farther
         from the goal than the vehicle was when it opened becomes a dead end.
