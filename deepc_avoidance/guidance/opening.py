@@ -82,7 +82,8 @@ class OpenedZones:
         """Start with nothing open and nothing remembered."""
         self.open: frozenset = frozenset()
         self._known: frozenset = frozenset()        # merged keys of the previous update
-        self._rows: Dict[str, Row] = {}             # their rows then (a zone that grew)
+        self._rows: Dict[str, Row] = {}             # rows of the last build seen (growth)
+        self._build: Optional[Merged] = None        # that build's merged list
         self._opened_at: Dict[str, float] = {}      # open zone -> distance to goal then [m]
         # common zone -> (its static walls, its row, dead end)
         self._kept: Dict[str, Tuple[Tuple[Obstacle, ...], Row, bool]] = {}
@@ -105,6 +106,7 @@ class OpenedZones:
         """Forget what is open and the way out (kept walls: ``forget_kept``)."""
         self.open = self._known = frozenset()
         self._rows = {}
+        self._build = None
         self._maps = {}
         self._go_on = {}
         self._route = set()
@@ -175,11 +177,7 @@ class OpenedZones:
         Returns the new set of open zones when it changed, else None. A zone left farther
         from the goal than the vehicle was when it opened becomes a dead end.
         """
-        before, self._rows = self._rows, {z.key: row for z, row in merged}
-        grew = {z.key for z, row in merged
-                if z.key in before and before[z.key] is not row
-                and radial_distance_point(px, py, row) < 0.0
-                <= radial_distance_point(px, py, before[z.key])}
+        grew = self._grown_over(px, py, merged)
         if not self.open and merged_keys <= self._known and not grew:
             self._known = merged_keys
             return None
@@ -204,6 +202,20 @@ class OpenedZones:
             self._routed = []             # out of every group: nothing left to grow
         self._known = merged_keys
         return frozenset(opened) if opened != self.open else None
+
+    def _grown_over(self, px: float, py: float, merged: Merged) -> set:
+        """Return the common zones that grew over the vehicle at this build (same members).
+
+        Only a new build (a new ``merged`` list of the zone cache) can grow a zone, so between
+        builds this is one identity check per step.
+        """
+        if merged is self._build:
+            return set()
+        before, self._rows, self._build = self._rows, {z.key: row for z, row in merged}, merged
+        return {z.key for z, row in merged
+                if z.key in before and before[z.key] is not row
+                and radial_distance_point(px, py, row) < 0.0
+                <= radial_distance_point(px, py, before[z.key])}
 
     # --- exit or go on, predicted; the free-water route when that leads into a seam --------
     def decide(self, px: float, py: float, yaw: float, goal: Tuple[float, float],
