@@ -151,6 +151,37 @@ def test_scalar_step_path_equals_vectorised_field(obstacles, method, seed):
         assert (gx, gy) == pytest.approx(tuple(vec[k]), abs=1e-9)
 
 
+@settings(max_examples=25)
+@given(st.integers(0, 10_000))
+def test_merged_escape_at_one_point_equals_the_array_version_bit_for_bit(seed):
+    # The step's one-point escape (float arithmetic) and the grid's (numpy) are the same
+    # operations in the same order: the same bits, so flights do not depend on which ran.
+    rng = np.random.default_rng(seed)
+    obstacles = [Obstacle.circle(str(i), 100.0 + 18.0 * i + rng.uniform(-3, 3),
+                                 rng.uniform(-6, 6), rng.uniform(5, 12)) for i in range(4)]
+    g = make('geometric', obstacles)
+    ev = FieldEvaluator(g.params, g.zones)
+    merged = [k for k, z in enumerate(ev.zones) if z.merged]
+    assert merged                                    # the four zones overlap into one
+    k = merged[0]
+    members = ev.members(k)
+    ring_m = g.params.inner_ring_m
+    # Points around the members' boundaries: inside a member (its escape alone) and in the
+    # band where the escape blends into the common zone's normal.
+    j = rng.integers(0, len(members), 400)
+    angle = rng.uniform(-math.pi, math.pi, 400)
+    reach = members.a[j] + rng.uniform(-3.0, ring_m + 3.0, 400)
+    pts = members.centre[j] + reach[:, None] * np.stack([np.cos(angle), np.sin(angle)], -1)
+    d = radial_distance(pts, ev.za)[:, k]
+    pts, d = pts[d < 0.0], d[d < 0.0]
+    d_member = radial_distance(pts, members).min(axis=1)
+    assert (d_member < 0.0).sum() > 10 and ((d_member > 0.0) & (d_member < ring_m)).sum() > 10
+    directions, in_member = ev.merged_escape(pts, np.full(len(pts), k), d)
+    for p, direction, inside in zip(pts, directions, in_member):
+        assert ev.merged_escape_point(float(p[0]), float(p[1]), k) == (
+            (float(direction[0]), float(direction[1])), bool(inside))
+
+
 def _integrate(g, start, goal, step_m=0.25, max_len_m=700.0):
     """Follow a gradient line (midpoint rule) with side memory, as a vehicle would."""
     p = np.array(start, float)

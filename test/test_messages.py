@@ -8,19 +8,30 @@ import pytest
 from visualization_msgs.msg import Marker
 
 
-def test_message_builders_never_carry_non_finite_values():
-    out = GuidanceOutput((math.nan, 0.0), math.nan, 0.0, 0.0, 0, False, False, None, 1.0)
+def test_setpoint_messages_never_carry_non_finite_values():
     stamp = messages.time_from_s(12.5)
     assert (stamp.sec, stamp.nanosec) == (12, 500_000_000)
-    assert messages.gradient_msg(out, stamp, 'map') is None
-    assert messages.float64(math.inf) is None
-    # A NaN course is not a command: cmd_vel_turn_rate gives 0, the message stays finite.
-    cmd = messages.cmd_vel_msg(out, 0.0, stamp, 'base_link', 2.0, 0.5, 0.1)
-    assert cmd.twist.angular.z == 0.0 and cmd.header.frame_id == 'base_link'
+    sp = messages.Setpoints()
     good = GuidanceOutput((0.0, 1.0), math.pi / 2, 0.02, 0.02, 2, False, False, None, 1.0)
-    cmd = messages.cmd_vel_msg(good, math.pi / 2 - 0.1, stamp, 'base_link', 2.0, 0.5, 0.1)
-    assert cmd.twist.angular.z == pytest.approx(0.5 * 0.1 + 0.02)
-    assert cmd.twist.linear.x == 2.0
+    assert sp.fill(good, math.pi / 2 - 0.1, 12.5, 'map', 'base_link', 2.0, 0.5, 0.1)
+    assert (sp.course.data, sp.turn_rate.data) == (math.pi / 2, 0.02)
+    assert (sp.gradient.vector.x, sp.gradient.vector.y) == (0.0, 1.0)
+    assert sp.cmd_vel.twist.angular.z == pytest.approx(0.5 * 0.1 + 0.02)
+    assert sp.cmd_vel.twist.linear.x == 2.0
+    for msg, frame in ((sp.gradient, 'map'), (sp.cmd_vel, 'base_link')):
+        assert msg.header.frame_id == frame
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 500_000_000)
+    # A turn-rate command past the limit is clamped.
+    assert sp.fill(good, 0.0, 13.0, 'map', 'base_link', 2.0, 0.5, 0.1)
+    assert sp.cmd_vel.twist.angular.z == 0.1 and sp.cmd_vel.header.stamp.sec == 13
+    # Anything non-finite: refused, and the messages keep the last finite step.
+    for bad in (GuidanceOutput((math.nan, 0.0), 0.0, 0.0, 0.0, 0, False, False, None, 1.0),
+                GuidanceOutput((1.0, 0.0), 0.0, math.inf, 0.0, 0, False, False, None, 1.0),
+                GuidanceOutput((1.0, 0.0), math.nan, 0.0, 0.0, 0, False, False, None, 1.0)):
+        assert not sp.fill(bad, 0.0, 14.0, 'map', 'base_link', 2.0, 0.5, 0.1)
+    assert not sp.fill(good, 0.0, 14.0, 'map', 'base_link', math.nan, 0.5, 0.1)
+    assert sp.cmd_vel.header.stamp.sec == 13 and sp.turn_rate.data == 0.02
+    assert sp.gradient.vector.y == 1.0 and sp.course.data == math.pi / 2
 
 
 def test_zone_markers_draw_ellipses_rings_and_the_nearest_zones_only():

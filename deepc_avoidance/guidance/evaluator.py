@@ -111,10 +111,7 @@ class FieldEvaluator:
         reach = max(self.params.inner_ring_m, 1e-6)
         for i in np.flatnonzero(mask):
             k = int(m[i])
-            zone = self.zones[k]
-            members = self._members.get(zone.key)
-            if members is None:
-                members = self._members[zone.key] = ZoneArrays.of(zone.member_zones)
+            members = self.members(k)
             pt = points[i:i + 1]
             xt = eq.to_display_space(pt, za.centre[k], za.theta[k], za.a[k], za.b[k])[0]
             normal = eq.unit(eq.rotate(np.array([xt[0] / za.a[k], xt[1] / za.b[k]]),
@@ -129,7 +126,40 @@ class FieldEvaluator:
             in_member[i] = dm[j] < 0.0
         return out, in_member
 
+    def members(self, k: int) -> ZoneArrays:
+        """Return the arrays of the member zones of merged zone ``k`` (cached per zone)."""
+        zone = self.zones[k]
+        members = self._members.get(zone.key)
+        if members is None:
+            members = self._members[zone.key] = ZoneArrays.of(zone.member_zones)
+        return members
+
     # --- one point -------------------------------------------------------------------------
+    def merged_escape_point(self, px: float, py: float, k: int
+                            ) -> Tuple[Tuple[float, float], bool]:
+        """``merged_escape`` at one point inside merged zone ``k``: (direction, in a member).
+
+        The same operations in the same order as the array version, in float arithmetic
+        (``_unit`` is ``eq.unit``); the distances to the members stay one array call.
+        """
+        cx, cy, a, b, c, s = self.za.rows[k]
+        tx, ty = px - cx, py - cy
+        ux, uy = (c * tx + s * ty) / a, (-s * tx + c * ty) / b          # eqs. (10)-(12)
+        vx, vy = ux / a, uy / b
+        normal = _unit(c * vx - s * vy, s * vx + c * vy)
+        members = self.members(k)
+        dm = radial_distance(np.array([[px, py]]), members)[0]
+        j = int(np.argmin(dm))
+        d_j = float(dm[j])
+        mx, my = members.rows[j][0], members.rows[j][1]
+        away = _unit(px - mx, py - my)
+        w = min(max(1.0 - d_j / max(self.params.inner_ring_m, 1e-6), 0.0), 1.0)
+        direction = _unit(w * away[0] + (1.0 - w) * normal[0],
+                          w * away[1] + (1.0 - w) * normal[1])
+        if _norm(*direction) > 0.5:
+            return direction, d_j < 0.0
+        return (normal if _norm(*normal) > 0.5 else (1.0, 0.0)), d_j < 0.0
+
     def nearest_two(self, px: float, py: float) -> Pair:
         """Nearest and second nearest zone (index, radial distance [m]); -1 when absent."""
         rows = self.za.rows
@@ -172,9 +202,7 @@ class FieldEvaluator:
             return float(g[0]), float(g[1]), sector, m, d_m
         inside_dir, in_member = None, False
         if d_m < 0.0 and za.merged[m]:
-            esc, inside = self.merged_escape(np.array([[px, py]]), np.array([m]),
-                                             np.array([d_m]))
-            inside_dir, in_member = (float(esc[0, 0]), float(esc[0, 1])), bool(inside[0])
+            inside_dir, in_member = self.merged_escape_point(px, py, m)
         ax, ay, sector = zone_field_point(p.method, px, py, gx, gy, *za.rows[m], -side(m),
                                           self._ring_m, inside_dir)
         if in_member:
@@ -193,3 +221,14 @@ class FieldEvaluator:
         if n > 1e-9:
             return wx / n, wy / n, sector, m, d_m
         return ax, ay, sector, m, d_m
+
+
+def _norm(x: float, y: float) -> float:
+    """|(x, y)| as ``np.linalg.norm`` takes it (sqrt of x^2 + y^2, not ``math.hypot``)."""
+    return math.sqrt(x * x + y * y)
+
+
+def _unit(x: float, y: float) -> Tuple[float, float]:
+    """``eq.unit`` of one vector in float arithmetic: zero vectors stay zero."""
+    n = _norm(x, y)
+    return (x / n, y / n) if n > eq.EPS else (0.0, 0.0)

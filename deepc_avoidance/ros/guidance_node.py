@@ -118,6 +118,7 @@ class GuidanceNode(LifecycleNode):
         self.pub_cmd_vel = self.create_publisher(TwistStamped, 'guidance/cmd_vel', reliable)
         self.pub_markers = self.create_publisher(MarkerArray, 'guidance/markers', reliable)
         self.pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', reliable)
+        self._setpoints = messages.Setpoints()
         self._diag_timer = self.create_timer(float(values['diagnostics_period']),
                                              self._publish_diagnostics)
         self.get_logger().info(
@@ -310,35 +311,35 @@ class GuidanceNode(LifecycleNode):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _after_input(self, what: str) -> None:
-        if self.session is None:
-            return
-        total = sum(self.session.rejected.values())
+        total = self.session.rejected_total
         if total != self._rejected_total:
             self._rejected_total = total
             reasons = ', '.join(f'{k} {v}' for k, v in sorted(self.session.rejected.items()))
             self.get_logger().warn(f'rejected input ({what}); totals: {reasons}',
                                    throttle_duration_sec=5.0)
 
-    def _clock_started(self, what: str, msg: Any = None) -> bool:
+    def _input_now(self, what: str, msg: Any = None) -> Optional[float]:
         """
-        Return False before the node clock runs (use_sim_time and no /clock yet).
+        Return the node clock [s] for an input; None before the clock runs (or unconfigured).
 
-        Odometry and obstacles of that moment are dropped (counted as ``no_clock``); the latest
-        goal and current are kept and applied once the clock runs, so a goal published once at
-        start-up is not lost.
+        Before the clock runs (use_sim_time and no /clock yet), odometry and obstacles are
+        dropped (counted as ``no_clock``); the latest goal and current are kept and applied
+        once the clock runs, so a goal published once at start-up is not lost.
         """
         if self.session is None:            # a callback already queued before cleanup
-            return False
-        if self._now_s() > 0.0:
-            self._apply_pending()
-            return True
+            return None
+        now_s = self._now_s()
+        if now_s > 0.0:
+            if self._pending:
+                self._apply_pending()
+            return now_s
         if what in ('goal_pose', 'current'):
             self._pending[what] = msg
         else:
             self.session.reject('no_clock')
             self.get_logger().warn('input before the clock started (use_sim_time without '
                                    '/clock?)', throttle_duration_sec=5.0)
-        return False
+        return None
 
     def _apply_pending(self) -> None:
         if not self._pending:
@@ -350,24 +351,28 @@ class GuidanceNode(LifecycleNode):
             self._on_goal(pending['goal_pose'])
 
     def _on_odom(self, msg: Odometry) -> None:
-        if self._clock_started('odom'):
-            self.session.on_odom(msg, self._now_s())
+        now_s = self._input_now('odom')
+        if now_s is not None:
+            self.session.on_odom(msg, now_s)
             self._after_input('odom')
 
     def _on_obstacles(self, msg: MarkerArray) -> None:
-        if self._clock_started('obstacles'):
-            self.session.on_obstacles(msg, self._now_s())
+        now_s = self._input_now('obstacles')
+        if now_s is not None:
+            self.session.on_obstacles(msg, now_s)
             self._after_input('obstacles')
 
     def _on_current(self, msg: TwistStamped) -> None:
-        if self._clock_started('current', msg):
-            self.session.on_current(msg, self._now_s())
+        now_s = self._input_now('current', msg)
+        if now_s is not None:
+            self.session.on_current(msg, now_s)
             self._after_input('current')
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        if not self._clock_started('goal_pose', msg):
+        now_s = self._input_now('goal_pose', msg)
+        if now_s is None:
             return
-        accepted = self.session.on_goal(msg, self._now_s())
+        accepted = self.session.on_goal(msg, now_s)
         self._after_input('goal_pose')
         goal = self.session.goal
         if accepted and goal is not None and (goal.x_m, goal.y_m) != self._logged_goal:
@@ -391,20 +396,16 @@ class GuidanceNode(LifecycleNode):
         if out is None or odom is None or result.odom_stamp_s is None:
             return
         p = self.session.params
-        stamp = messages.time_from_s(result.odom_stamp_s)
-        course = messages.float64(out.course_rad)
-        turn_rate = messages.float64(out.turn_rate_radps)
-        gradient = messages.gradient_msg(out, stamp, p.world_frame)
-        cmd_vel = messages.cmd_vel_msg(out, odom.yaw_rad, stamp, p.base_frame,
-                                       p.guidance.cruise_speed_mps, p.heading_gain_per_s,
-                                       p.guidance.max_turn_rate_radps)
-        if course is None or turn_rate is None or gradient is None or cmd_vel is None:
+        sp = self._setpoints
+        if not sp.fill(out, odom.yaw_rad, result.odom_stamp_s, p.world_frame, p.base_frame,
+                       p.guidance.cruise_speed_mps, p.heading_gain_per_s,
+                       p.guidance.max_turn_rate_radps):
             self.get_logger().error('non-finite setpoint suppressed', throttle_duration_sec=5.0)
             return
-        self.pub_course.publish(course)
-        self.pub_turn_rate.publish(turn_rate)
-        self.pub_gradient.publish(gradient)
-        self.pub_cmd_vel.publish(cmd_vel)
+        self.pub_course.publish(sp.course)
+        self.pub_turn_rate.publish(sp.turn_rate)
+        self.pub_gradient.publish(sp.gradient)
+        self.pub_cmd_vel.publish(sp.cmd_vel)
         self._publish_markers(now_s, (odom.x_m, odom.y_m), out.gradient_xy)
 
     def _publish_markers(self, now_s: float, vehicle_xy: Tuple[float, float],

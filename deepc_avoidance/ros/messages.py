@@ -34,61 +34,68 @@ ARROW_LENGTH_M = 20.0
 """Length of the drawn gradient arrow [m]."""
 
 
+def _sec_nanosec(t_s: float) -> Tuple[int, int]:
+    """Return (sec, nanosec) of ``t_s`` seconds (clamped at 0)."""
+    if not math.isfinite(t_s) or t_s <= 0.0:
+        return 0, 0
+    sec = int(math.floor(t_s))
+    return sec, min(999_999_999, int(round((t_s - sec) * 1e9)))
+
+
 def time_from_s(t_s: float) -> Time:
     """Return a builtin_interfaces/Time for ``t_s`` seconds (clamped at 0)."""
-    if not math.isfinite(t_s) or t_s <= 0.0:
-        return Time(sec=0, nanosec=0)
-    sec = int(math.floor(t_s))
-    nanosec = min(999_999_999, int(round((t_s - sec) * 1e9)))
+    sec, nanosec = _sec_nanosec(t_s)
     return Time(sec=sec, nanosec=nanosec)
 
 
-def float64(value: float) -> Optional[Float64]:
-    """Return a std_msgs/Float64, or None for a non-finite value."""
-    if not math.isfinite(value):
-        return None
-    return Float64(data=float(value))
-
-
-def gradient_msg(out: GuidanceOutput, stamp: Time, world_frame: str) -> Optional[Vector3Stamped]:
+class Setpoints:
     """
-    Return the unit gradient G as a geometry_msgs/Vector3Stamped in the world frame.
+    guidance_node's four setpoint messages, built once and refilled at every step.
 
-    :param stamp: stamp of the odometry sample G was computed for.
-    :return: the message, or None if G is not finite.
+    ``guidance/course`` and ``guidance/turn_rate`` (std_msgs/Float64), ``guidance/gradient``
+    (Vector3Stamped: the unit gradient G in the world frame) and ``guidance/cmd_vel``
+    (TwistStamped in the body frame: ``linear.x`` = cruise speed, ``angular.z`` =
+    ``clamp(heading_gain * wrap(course - yaw) + turn_rate, +-max_turn_rate)``), the stamped
+    ones carrying the stamp of the odometry sample the step was computed for. No non-finite
+    number is ever put into them. Building four messages with their headers and stamps cost
+    more per step than the guidance step on an open sea; refilling the same objects does not
+    (rclpy serialises a message when it is published, so the next fill does not touch what
+    was sent).
     """
-    gx, gy = out.gradient_xy
-    if not (math.isfinite(gx) and math.isfinite(gy)):
-        return None
-    msg = Vector3Stamped()
-    msg.header.stamp = stamp
-    msg.header.frame_id = world_frame
-    msg.vector.x = float(gx)
-    msg.vector.y = float(gy)
-    return msg
 
+    def __init__(self) -> None:
+        """Create the four messages (filled by :meth:`fill`)."""
+        self.course = Float64()
+        self.turn_rate = Float64()
+        self.gradient = Vector3Stamped()
+        self.cmd_vel = TwistStamped()
 
-def cmd_vel_msg(out: GuidanceOutput, yaw_rad: float, stamp: Time, base_frame: str,
-                cruise_speed_mps: float, heading_gain_per_s: float,
-                max_turn_rate_radps: float) -> Optional[TwistStamped]:
-    """
-    Return the velocity command of ``guidance/cmd_vel`` in the body frame.
+    def fill(self, out: GuidanceOutput, yaw_rad: float, stamp_s: float, world_frame: str,
+             base_frame: str, cruise_speed_mps: float, heading_gain_per_s: float,
+             max_turn_rate_radps: float) -> bool:
+        """
+        Put one step's output into the messages; stamp: the odometry stamp [s] it is for.
 
-    ``linear.x`` = cruise speed, ``angular.z`` = ``clamp(heading_gain * wrap(course - yaw) +
-    turn_rate, +-max_turn_rate)``.
-
-    :return: the message, or None if a value is not finite.
-    """
-    rate = cmd_vel_turn_rate(out.course_rad, yaw_rad, out.turn_rate_radps, heading_gain_per_s,
-                             max_turn_rate_radps)
-    if not (math.isfinite(rate) and math.isfinite(cruise_speed_mps)):
-        return None
-    msg = TwistStamped()
-    msg.header.stamp = stamp
-    msg.header.frame_id = base_frame
-    msg.twist.linear.x = float(cruise_speed_mps)
-    msg.twist.angular.z = float(rate)
-    return msg
+        :return: False (the messages are left as they were) when a value is not finite.
+        """
+        gx, gy = out.gradient_xy
+        rate = cmd_vel_turn_rate(out.course_rad, yaw_rad, out.turn_rate_radps,
+                                 heading_gain_per_s, max_turn_rate_radps)
+        values = (out.course_rad, out.turn_rate_radps, gx, gy, rate, cruise_speed_mps)
+        if not all(math.isfinite(v) for v in values):
+            return False
+        sec, nanosec = _sec_nanosec(stamp_s)
+        self.course.data = float(out.course_rad)
+        self.turn_rate.data = float(out.turn_rate_radps)
+        for msg, frame in ((self.gradient, world_frame), (self.cmd_vel, base_frame)):
+            msg.header.stamp.sec = sec
+            msg.header.stamp.nanosec = nanosec
+            msg.header.frame_id = frame
+        self.gradient.vector.x = float(gx)
+        self.gradient.vector.y = float(gy)
+        self.cmd_vel.twist.linear.x = float(cruise_speed_mps)
+        self.cmd_vel.twist.angular.z = float(rate)
+        return True
 
 
 def ellipse_points(cx_m: float, cy_m: float, a_m: float, b_m: float, theta_rad: float,
