@@ -118,8 +118,6 @@ class GuidanceSession:
         self.core = self._core_factory(self.params.guidance)
         self.tracker = self._make_tracker(self.params)
         self.rejected: Counter = Counter()
-        self.rejected_total = 0
-        """``sum(rejected.values())``, kept as inputs are rejected."""
         self.counters: Counter = Counter()
         self.odom: Optional[OdomSample] = None
         self.current: Optional[CurrentSample] = None
@@ -172,7 +170,6 @@ class GuidanceSession:
         (markers of other types are ignored by contract: counted, not a fault).
         """
         self.rejected[reason] += 1
-        self.rejected_total += 1
         if reason in IGNORED_REASONS:
             return
         self._last_reject_reason = reason
@@ -459,7 +456,7 @@ class GuidanceSession:
             D.COMPUTE_TIME_MEAN_US: D.fmt(mean_us, 1),
             D.COMPUTE_TIME_MAX_US: D.fmt(max_us, 1),
             D.COMPUTE_CPU_TIME_US: D.fmt(self._compute_cpu_us, 1),
-            D.REJECTED_MESSAGES: str(self.rejected_total),
+            D.REJECTED_MESSAGES: str(sum(self.rejected.values())),
             D.DUPLICATE_IDS: str(self.tracker.counters['duplicate_id']),
             D.VELOCITY_JUMPS: str(self.tracker.counters['velocity_jump']),
             D.TIME_JUMPS: str(self.counters['time_jump']),

@@ -151,11 +151,27 @@ def test_scalar_step_path_equals_vectorised_field(obstacles, method, seed):
         assert (gx, gy) == pytest.approx(tuple(vec[k]), abs=1e-9)
 
 
+def _escape_from_the_equations(ev, k, p):
+    """§2.6 escape at point p inside merged zone k, from the equations in numpy (reference)."""
+    za, members = ev.za, ev.members(k)
+    pt = p[None, :]
+    xt = eq.to_display_space(pt, za.centre[k], za.theta[k], za.a[k], za.b[k])[0]
+    normal = eq.unit(eq.rotate(np.array([xt[0] / za.a[k], xt[1] / za.b[k]]), za.theta[k]))
+    dm = radial_distance(pt, members)[0]
+    j = int(np.argmin(dm))
+    away = eq.unit(p - members.centre[j])
+    w = float(np.clip(1.0 - dm[j] / max(ev.params.inner_ring_m, 1e-6), 0.0, 1.0))
+    direction = eq.unit(w * away + (1.0 - w) * normal)
+    direction = direction if np.linalg.norm(direction) > 0.5 else (
+        normal if np.linalg.norm(normal) > 0.5 else np.array([1.0, 0.0]))
+    return direction, bool(dm[j] < 0.0)
+
+
 @settings(max_examples=25)
 @given(st.integers(0, 10_000))
 def test_merged_escape_at_one_point_equals_the_array_version_bit_for_bit(seed):
-    # The step's one-point escape (float arithmetic) and the grid's (numpy) are the same
-    # operations in the same order: the same bits, so flights do not depend on which ran.
+    # The step's one-point escape (float arithmetic) and the paper's equations in numpy are the
+    # same operations in the same order: the same bits, so flights do not depend on which ran.
     rng = np.random.default_rng(seed)
     obstacles = [Obstacle.circle(str(i), 100.0 + 18.0 * i + rng.uniform(-3, 3),
                                  rng.uniform(-6, 6), rng.uniform(5, 12)) for i in range(4)]
@@ -177,6 +193,9 @@ def test_merged_escape_at_one_point_equals_the_array_version_bit_for_bit(seed):
     d_member = radial_distance(pts, members).min(axis=1)
     assert (d_member < 0.0).sum() > 10 and ((d_member > 0.0) & (d_member < ring_m)).sum() > 10
     directions, in_member = ev.merged_escape(pts, np.full(len(pts), k), d)
+    reference = [_escape_from_the_equations(ev, k, p) for p in pts]
+    assert directions.tolist() == [r[0].tolist() for r in reference]
+    assert in_member.tolist() == [r[1] for r in reference]
     for p, direction, inside in zip(pts, directions, in_member):
         assert ev.merged_escape_point(float(p[0]), float(p[1]), k) == (
             (float(direction[0]), float(direction[1])), bool(inside))

@@ -102,28 +102,14 @@ class FieldEvaluator:
         member the escape is used alone (the common zone's inner ring runs along its boundary
         and would cut through the members there). (None, None) when no point is inside one.
         """
-        za = self.za
-        mask = za.merged[m] & (d_m < 0.0)
+        mask = self.za.merged[m] & (d_m < 0.0)
         if not np.any(mask):
             return None, None
         out = np.zeros_like(points)
         in_member = np.zeros(len(points), bool)
-        reach = max(self.params.inner_ring_m, 1e-6)
         for i in np.flatnonzero(mask):
-            k = int(m[i])
-            members = self.members(k)
-            pt = points[i:i + 1]
-            xt = eq.to_display_space(pt, za.centre[k], za.theta[k], za.a[k], za.b[k])[0]
-            normal = eq.unit(eq.rotate(np.array([xt[0] / za.a[k], xt[1] / za.b[k]]),
-                                       za.theta[k]))
-            dm = radial_distance(pt, members)[0]
-            j = int(np.argmin(dm))
-            away = eq.unit(pt[0] - members.centre[j])
-            w = float(np.clip(1.0 - dm[j] / reach, 0.0, 1.0))
-            direction = eq.unit(w * away + (1.0 - w) * normal)
-            out[i] = direction if np.linalg.norm(direction) > 0.5 else (
-                normal if np.linalg.norm(normal) > 0.5 else np.array([1.0, 0.0]))
-            in_member[i] = dm[j] < 0.0
+            out[i], in_member[i] = self.merged_escape_point(float(points[i, 0]),
+                                                            float(points[i, 1]), int(m[i]))
         return out, in_member
 
     def members(self, k: int) -> ZoneArrays:
@@ -139,8 +125,9 @@ class FieldEvaluator:
                             ) -> Tuple[Tuple[float, float], bool]:
         """``merged_escape`` at one point inside merged zone ``k``: (direction, in a member).
 
-        The same operations in the same order as the array version, in float arithmetic
-        (``_unit`` is ``eq.unit``); the distances to the members stay one array call.
+        In float arithmetic, the same operations in the same order as the paper's equations
+        in numpy (``_unit`` is ``eq.unit``; the tests compare the bits); the distances to the
+        members stay one array call.
         """
         cx, cy, a, b, c, s = self.za.rows[k]
         tx, ty = px - cx, py - cy

@@ -82,8 +82,7 @@ class OpenedZones:
         """Start with nothing open and nothing remembered."""
         self.open: frozenset = frozenset()
         self._known: frozenset = frozenset()        # merged keys of the previous update
-        self._rows: Dict[str, Row] = {}             # rows of the last build seen (growth)
-        self._build: Optional[Merged] = None        # that build's merged list
+        self._build: Merged = []                    # merged list of the last build seen
         self._opened_at: Dict[str, float] = {}      # open zone -> distance to goal then [m]
         # common zone -> (its static walls, its row, dead end)
         self._kept: Dict[str, Tuple[Tuple[Obstacle, ...], Row, bool]] = {}
@@ -105,8 +104,7 @@ class OpenedZones:
     def reset(self) -> None:
         """Forget what is open and the way out (kept walls: ``forget_kept``)."""
         self.open = self._known = frozenset()
-        self._rows = {}
-        self._build = None
+        self._build = []
         self._maps = {}
         self._go_on = {}
         self._route = set()
@@ -211,7 +209,8 @@ class OpenedZones:
         """
         if merged is self._build:
             return set()
-        before, self._rows, self._build = self._rows, {z.key: row for z, row in merged}, merged
+        before = {z.key: row for z, row in self._build}
+        self._build = merged
         return {z.key for z, row in merged
                 if z.key in before and before[z.key] is not row
                 and radial_distance_point(px, py, row) < 0.0

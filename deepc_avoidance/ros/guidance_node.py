@@ -311,7 +311,7 @@ class GuidanceNode(LifecycleNode):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _after_input(self, what: str) -> None:
-        total = self.session.rejected_total
+        total = sum(self.session.rejected.values())
         if total != self._rejected_total:
             self._rejected_total = total
             reasons = ', '.join(f'{k} {v}' for k, v in sorted(self.session.rejected.items()))
@@ -330,8 +330,7 @@ class GuidanceNode(LifecycleNode):
             return None
         now_s = self._now_s()
         if now_s > 0.0:
-            if self._pending:
-                self._apply_pending()
+            self._apply_pending()
             return now_s
         if what in ('goal_pose', 'current'):
             self._pending[what] = msg
