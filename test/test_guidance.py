@@ -476,6 +476,136 @@ def test_the_reversal_latch_releases_exactly_when_the_gradient_is_within_90_deg(
     assert latch.side is None
 
 
+def _escape_toward(method, gap_m):
+    """Place a vehicle 15 m deeper than the inner ring in rock a's zone, on its ray to rock b.
+
+    Rock b's zone lies ``gap_m`` beyond a's boundary on that ray (the zones do not overlap), the
+    goal is on the other side of a: a's radial escape (eq. 2) points straight at b.
+    """
+    g = make(method, [Obstacle.circle('a', 100.0, 0.0, 20.0)])
+    (za,) = g.zones
+    ring = g.params.inner_ring_m
+    rb = 8.0
+    gb = make(method, [Obstacle.circle('b', 0.0, 0.0, rb)])
+    zb_r = gb.zones[0].a_m                                  # b's zone radius
+    bx = 100.0 - za.a_m - gap_m - zb_r
+    g = make(method, [Obstacle.circle('a', 100.0, 0.0, 20.0), Obstacle.circle('b', bx, 0.0, rb)])
+    assert len(g.zones) == 2 and not any(z.merged for z in g.zones)
+    p = (100.0 - (za.a_m - ring - 15.0), 0.5)
+    return g, p, [z for z in g.zones if z.key == 'b'][0]
+
+
+def _ray_depth_in(p, direction, zone):
+    """Return how deep [m] the ray from p along ``direction`` cuts ``zone`` (< 0: it does)."""
+    ray = np.array(p) + np.linspace(0.0, 300.0, 601)[:, None] * np.asarray(direction)
+    return float(radial_distance(ray, ZoneArrays.of([zone]))[:, 0].min())
+
+
+def test_inside_a_zone_the_escape_goes_round_the_next_zone_it_would_lead_into():
+    # Inside zone a its field leads out radially (eq. 2), here straight at zone b 6 m beyond:
+    # a vehicle turning at 0.1 rad/s (20 m radius) cannot turn away in 6 m (scan Monte Carlo
+    # seeds 12 and 88: into a rock it had tracked for 40-60 s). The escape takes b's tangent
+    # (eq. 3) toward a far target along it: the ray along G passes b's zone, it does not cut it.
+    g, p, zb = _escape_toward('geometric', 6.0)
+    out = g.step(VehicleState(p[0], p[1], math.pi, 2.0, 0.0), GOAL)
+    assert out.inside_zone
+    radial = eq.unit(np.array(p) - (100.0, 0.0))
+    assert _ray_depth_in(p, radial, zb) < -5.0              # the radial escape cuts b's zone
+    assert _ray_depth_in(p, out.gradient_xy, zb) > -1e-6    # G passes it
+    # Still away from a: the escape does not lead back in.
+    assert float(np.dot(out.gradient_xy, radial)) > 0.0
+    # The many-point field (pictures) steers it the same way.
+    assert g.field(np.array([p]), GOAL)[0] == pytest.approx(out.gradient_xy, abs=1e-9)
+
+
+@pytest.mark.parametrize('method', ('geometric', 'geometric_2005'))
+def test_inside_a_zone_an_escape_that_misses_the_next_zone_is_the_radial_one(method):
+    g, p, zb = _escape_toward(method, 6.0)
+    q = (200.0 - p[0], p[1])                                # the mirror point: escape away from b
+    out = g.step(VehicleState(q[0], q[1], 0.0, 2.0, 0.0), GOAL)
+    radial = eq.unit(np.array(q) - (100.0, 0.0))
+    assert out.gradient_xy == pytest.approx(tuple(radial), abs=1e-9)
+
+
+def test_the_literal_2005_construction_keeps_the_radial_escape():
+    # geometric_2005 is the paper's construction as printed: eq. (2) inside the zone, whatever
+    # lies beyond (the steering round the next zone belongs to geometric only).
+    g, p, zb = _escape_toward('geometric_2005', 6.0)
+    out = g.step(VehicleState(p[0], p[1], math.pi, 2.0, 0.0), GOAL)
+    assert _ray_depth_in(p, out.gradient_xy, zb) < -5.0
+
+
+def test_an_escape_is_not_steered_round_a_member_of_the_same_opened_zone():
+    # Members of an opened common zone overlap: the way round one leads into the other (trap
+    # Monte Carlo seed 500, a V of two walls: -2.4 m when the escape from one wall's zone was
+    # steered round the other's). Inside member a and outside member b, on a's ray to b, the
+    # field is a's own (beyond the switching band: d_line = 60^2 / 260 > d_line_max = 10 m);
+    # the same two zones apart from a common zone are steered round.
+    from deepc_avoidance.types import SafetyZone
+    params = GuidanceParams()
+    za = SafetyZone('a', 0.0, 0.0, 100.0, 100.0, 0.0)
+    zb = SafetyZone('b', 130.0, 0.0, 40.0, 40.0, 0.0)           # overlaps a by 10 m
+    common = SafetyZone('merged:a+b', 55.0, 0.0, 120.0, 100.0, 0.0, members=('a', 'b'),
+                        member_zones=(za, zb))
+    p = (30.0, 1.0)                          # 70 m deep in a, 60 m outside b, escape at b
+    goal = (-300.0, 0.0)
+
+    def g_at(ev):
+        return ev.field_point(p[0], p[1], goal, lambda i: 1.0)[:2]
+
+    opened = FieldEvaluator(params, (za, zb), opened=(common,))
+    alone = FieldEvaluator(params, (za,))
+    apart = FieldEvaluator(params, (za, zb))
+    assert _ray_depth_in(p, g_at(alone), zb) < -5.0
+    assert g_at(opened) == pytest.approx(g_at(alone), abs=1e-12)
+    assert g_at(apart) != pytest.approx(g_at(alone), abs=1e-3)
+    assert opened.field(np.array([p]), np.array(goal))[0] == pytest.approx(g_at(alone))
+
+
+def _bisect(f, lo, hi, target, steps=60):
+    """Return x in [lo, hi] with f(x) = target for f monotone on it."""
+    up = f(hi) > f(lo)
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        if (f(mid) < target) == up:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize('depth_m, opens', ((0.3, False), (1.0, True)))
+def test_a_common_zone_opens_only_when_it_grows_deeper_than_jitter_over_the_vehicle(
+        depth_m, opens):
+    # A vehicle riding a common zone's tangent 0.1 m outside it; a rebuild moves the boundary
+    # depth_m over it (the members' tracks shifted toward it). Less than GROWN_OVER_M (0.5 m)
+    # is jitter of noisy tracks and the zone stays closed (its inner ring carries the vehicle
+    # on round it: currents Monte Carlo seed 137 collided when 0.11 m opened it); more is a
+    # zone that grew over the vehicle.
+    from deepc_avoidance.guidance.opening import GROWN_OVER_M
+
+    def world(dx):                   # the two rocks moved dx [m] along x (the zone with them)
+        return [Obstacle.circle('a', 100.0 + dx, 19.0, 8.0),
+                Obstacle.circle('b', 100.0 + dx, -19.0, 8.0)]
+
+    def depth(x, dx):
+        return float(radial_distance(np.array([[x, 0.0]]), ZoneArrays.of(make(
+            obstacles=world(dx)).zones))[0, 0])
+
+    x = _bisect(lambda v: depth(v, 0.0), 0.0, 100.0, 0.1)
+    dx = _bisect(lambda d: depth(x, d), -5.0, 0.0, -depth_m)
+    assert depth(x, dx) == pytest.approx(-depth_m, abs=1e-6)
+    assert (depth_m > GROWN_OVER_M) == opens
+    g = make(obstacles=world(0.0))
+    (common,) = g.zones
+    state = VehicleState(x, 0.0, 0.0, 2.0, 0.0)
+    g.step(state, GOAL)
+    g.set_world(world(dx))
+    assert g.zones[0].key == common.key
+    g.step(state, GOAL)
+    assert g.open_zones == ((common.key,) if opens else ())
+
+
 def test_a_common_zone_that_grows_over_the_vehicle_is_opened():
     # The zones of a raw sonar's tracks grow as more of a body is seen: a common zone whose
     # members stay the same can grow over the vehicle (scan Monte Carlo seeds 53 and 189). Like

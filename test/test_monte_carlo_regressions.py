@@ -37,7 +37,7 @@ def test_noisy_sonar_rock_does_not_grow_its_zone_over_the_vehicle():
     assert all(math.isfinite(r) for r in result.turn_rate_radps)
 
 
-@pytest.mark.parametrize('seed', (11, 33, 38, 53, 189))
+@pytest.mark.parametrize('seed', (11, 33, 38, 53, 189, 12, 88))
 def test_former_raw_scan_collision_seed_is_flown_clear(seed):
     # benchmark --random 1 --seed S --sensor scan (sonar noise seed S, as the Monte Carlo flies
     # it). 11, 33 and 38 collided (11: -2.4 m, 33: clearance 1.4 m, 38: -8.0 m) until the
@@ -51,8 +51,28 @@ def test_former_raw_scan_collision_seed_is_flown_clear(seed):
     # beside the rock it then grazed) and was not opened: its escape (radial from the nearest
     # member) led toward another member. Such a zone is now opened like one that forms around
     # the vehicle (guidance.opening); without that both collide again.
+    # 12 and 88 collided (-2.7 m, -9.2 m) after a radial escape from a zone that grew over
+    # the vehicle aimed it at a rock tracked for 40-60 s; the escape now goes round the next
+    # zone (guidance.evaluator.escape_around; flown clear by 21.2 m and 17.0 m).
     scenario = generate_scenario(seed)
     row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
     assert row['reached']
     assert not row['collision']
     assert row['min_clearance'] > scenario.vehicle.length / 2.0
+
+
+def test_a_common_zone_whose_boundary_jitters_over_the_vehicle_stays_closed():
+    # benchmark --random 1 --seed 137 --currents --vehicle-turn-rate 0.5 (sonar noise seed 137,
+    # as the Monte Carlo flies it): the vehicle rode the tangent of a common zone of four
+    # members 0.1-0.8 m outside it; a rebuild moved the boundary 0.11 m over the vehicle, which
+    # opened the zone as one grown over the vehicle (guidance.opening): it went on between the
+    # members, into the seam of two overlapping ones, and collided (clearance 1.1 m). Growth
+    # of less than GROWN_OVER_M is jitter of the tracks' fits and leaves the zone closed
+    # (flown clear by 13.5 m, as before the grown-over rule).
+    from deepc_avoidance.evaluation.tasks import with_turn_rate
+    from deepc_avoidance.scenario_gen import generate_current_scenario
+    scenario = with_turn_rate(generate_current_scenario(137), 0.5)
+    row = run_offline(scenario, 'geometric', seed=137).row
+    assert row['reached']
+    assert not row['collision']
+    assert row['min_clearance'] > scenario.vehicle.length

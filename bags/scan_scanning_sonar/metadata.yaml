@@ -7,11 +7,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 207900000000
-    message_count: 19575
+    message_count: 19673
     path: scan_scanning_sonar.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 19575
+  message_count: 19673
   relative_file_paths:
   - scan_scanning_sonar.mcap
   ros_distro: rosbags
@@ -19,7 +19,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 0
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 4163
+  - message_count: 4161
     topic_metadata:
       name: /clock
       offered_qos_profiles: []
@@ -27,7 +27,7 @@ rosbag2_bagfile_information:
       type: rosgraph_msgs/msg/Clock
       type_description_hash: 
         RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-  - message_count: 24
+  - message_count: 22
     topic_metadata:
       name: /goal_pose
       offered_qos_profiles: []
@@ -83,7 +83,7 @@ rosbag2_bagfile_information:
       type: diagnostic_msgs/msg/DiagnosticArray
       type_description_hash: 
         RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-  - message_count: 2054
+  - message_count: 2079
     topic_metadata:
       name: /guidance/course
       offered_qos_profiles: []
@@ -91,7 +91,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/Float64
       type_description_hash: 
         RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 2054
+  - message_count: 2079
     topic_metadata:
       name: /guidance/turn_rate
       offered_qos_profiles: []
@@ -99,7 +99,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/Float64
       type_description_hash: 
         RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 2054
+  - message_count: 2079
     topic_metadata:
       name: /guidance/gradient
       offered_qos_profiles: []
@@ -107,7 +107,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/Vector3Stamped
       type_description_hash: 
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
-  - message_count: 2054
+  - message_count: 2079
     topic_metadata:
       name: /guidance/cmd_vel
       offered_qos_profiles: []
@@ -115,7 +115,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/TwistStamped
       type_description_hash: 
         RIHS01_5f0fcd4f81d5d06ad9b4c4c63e3ea51b82d6ae4d0558f1d475229b1121db6f64
-  - message_count: 414
+  - message_count: 416
     topic_metadata:
       name: /guidance/markers
       offered_qos_profiles: []

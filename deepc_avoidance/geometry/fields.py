@@ -96,7 +96,7 @@ def zone_field(method: str, points: np.ndarray, goal: np.ndarray, za: ZoneArrays
     Args:
         method: ``geometric``, ``geometric_2005`` or ``dipole``.
         points: (N, 2) vehicle positions [m], world frame.
-        goal: (2,) goal position [m].
+        goal: (2,) goal position [m], or (N, 2): one per point.
         za: the zones as arrays.
         idx: (N,) zone index per point.
         circulation: (N,) +1 counter-clockwise / -1 clockwise passing, per point.
@@ -110,7 +110,7 @@ def zone_field(method: str, points: np.ndarray, goal: np.ndarray, za: ZoneArrays
     """
     c, th, a, b = za.centre[idx], za.theta[idx], za.a[idx], za.b[idx]
     pt = eq.to_display_space(points, c, th, a, b)                 # eqs. (10)-(12)
-    gt = eq.to_display_space(goal[None, :], c, th, a, b)
+    gt = eq.to_display_space(goal if goal.ndim == 2 else goal[None, :], c, th, a, b)
     rho = np.linalg.norm(pt, axis=-1)
     blocked = eq.line_of_sight_blocked(pt, gt)
     sector = np.where(rho < 1.0, 3, np.where(blocked, 1, 2))

@@ -146,8 +146,9 @@ class Guidance:
         if not keys:
             self._eval = self._built_eval
         else:
-            self._eval = FieldEvaluator(self._params,
-                                        tuple(split_open(self._cache.built, frozenset(keys))))
+            self._eval = FieldEvaluator(
+                self._params, tuple(split_open(self._cache.built, frozenset(keys))),
+                opened=tuple(z for z in self._cache.built if z.key in keys))
 
     # --- the field -------------------------------------------------------------------------
     def field(self, points: np.ndarray, goal_xy: Tuple[float, float]) -> np.ndarray:

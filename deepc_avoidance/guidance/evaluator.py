@@ -8,7 +8,16 @@ into their members) and evaluates the unit gradient G there:
   reference), and the two are blended within +-d_line_max of the boundary line so that G is
   continuous when the nearest zone changes;
 * inside a merged zone (§2.6, last paragraph) the sector 3 direction blends the common zone's
-  outward normal with the radial escape from its nearest member (``merged_escape``).
+  outward normal with the radial escape from its nearest member (``merged_escape``);
+* inside zone m and outside n (``geometric``), m's escape is steered round n where n blocks
+  it (``escape_around``: n's field toward a far target along the escape, eqs. 3-4, blended in
+  with the depth in m): the radial escape of eq. (2) ignores what lies its way, and with the
+  raw sonar a zone that grew over the vehicle sent it out straight into a rock it had tracked
+  for 40-60 s (scan Monte Carlo seeds 12 and 88). Where n does not block the escape it is
+  unchanged. Not between the members of an opened common zone: they overlap, and the way
+  round one leads into the other (trap Monte Carlo seed 500, a V of two walls: -2.4 m with
+  it, 15.8 m clear without). The side of n's axis taken is the one the point lies on; a side
+  remembered with the passing sides' hysteresis flew scan seed 12 into its rock (0.3 m).
 
 ``field`` evaluates many points at once (numpy) with the side each point lies on;
 ``field_point`` evaluates one point in plain float arithmetic (numpy's per-call overhead
@@ -33,6 +42,9 @@ Pair = Tuple[int, float, int, float]
 PointField = Tuple[float, float, int, int, float]
 """(G_x, G_y, sector, nearest zone index, distance to it [m]) at one point."""
 
+ESCAPE_TARGET_M = 1.0e4
+"""Distance [m] of the target along an escape that another zone's field is steered toward."""
+
 
 def ring_width_m(params: GuidanceParams) -> float:
     """Return the ring width [m]: inside the zone for geometric, outside for the others."""
@@ -43,11 +55,17 @@ class FieldEvaluator:
     """The gradient field of one zone set."""
 
     def __init__(self, params: GuidanceParams, zones: Tuple[SafetyZone, ...],
-                 za: Optional[ZoneArrays] = None) -> None:
-        """Evaluate ``zones`` (``za``: their arrays, when already packed) with ``params``."""
+                 za: Optional[ZoneArrays] = None, opened: Tuple[SafetyZone, ...] = ()) -> None:
+        """Evaluate ``zones`` (``za``: their arrays, when already packed) with ``params``.
+
+        ``opened``: the common zones split into their members among ``zones``. Members of one
+        overlap, so an escape from one is not steered round another (that way lies the first).
+        """
         self.params = params
         self.zones = zones
         self.za = ZoneArrays.of(zones) if za is None else za
+        group = {k: z.key for z in opened for k in z.members}
+        self._group = tuple(group.get(z.key, z.key) for z in zones)   # own key when alone
         self._ring_m = ring_width_m(params)
         self._members: Dict[str, ZoneArrays] = {}
 
@@ -83,6 +101,12 @@ class FieldEvaluator:
             g_m = np.where(in_member[:, None], inside_dir, g_m)
         if nn is None:
             return g_m
+        group = np.array(self._group, object)
+        around = (d[rows, m] < 0.0) & (d[rows, nn] >= 0.0) & (group[m] != group[nn])
+        if p.method == 'geometric' and np.any(around):
+            g_m = g_m.copy()
+            g_m[around] = self._escape_around_many(points[around], g_m[around],
+                                                   d[rows, m][around], nn[around])
         g_n, _ = zone_field(p.method, points, goal, za, nn, circulation(nn), self._ring_m)
         d_m = np.maximum(d[rows, m], 0.0)
         d_n = np.maximum(d[rows, nn], 0.0)
@@ -111,6 +135,18 @@ class FieldEvaluator:
             out[i], in_member[i] = self.merged_escape_point(float(points[i, 0]),
                                                             float(points[i, 1]), int(m[i]))
         return out, in_member
+
+    def _escape_around_many(self, points: np.ndarray, g_m: np.ndarray, d_m: np.ndarray,
+                            nn: np.ndarray) -> np.ndarray:
+        """``escape_around`` for many points, each on the side of n's axis it lies on."""
+        target = points + ESCAPE_TARGET_M * g_m
+        offset = eq.cross(eq.unit(target - self.za.centre[nn]), points - self.za.centre[nn])
+        circulation = -np.where(offset >= 0.0, 1.0, -1.0)   # left of the axis -> clockwise
+        f, _ = zone_field(self.params.method, points, target, self.za, nn, circulation,
+                          self._ring_m)
+        w = np.minimum(1.0, -d_m / max(self.params.inner_ring_m, 1e-6))[:, None]
+        out = eq.unit(w * f + (1.0 - w) * g_m)
+        return np.where(np.linalg.norm(out, axis=-1, keepdims=True) > 0.5, out, g_m)
 
     def members(self, k: int) -> ZoneArrays:
         """Return the arrays of the member zones of merged zone ``k`` (cached per zone)."""
@@ -146,6 +182,29 @@ class FieldEvaluator:
         if _norm(*direction) > 0.5:
             return direction, d_j < 0.0
         return (normal if _norm(*normal) > 0.5 else (1.0, 0.0)), d_j < 0.0
+
+    def escape_around(self, px: float, py: float, ax: float, ay: float, d_m: float,
+                      nn: int) -> Tuple[float, float]:
+        """Steer the escape (ax, ay) from the zone the point is in (depth -d_m) round zone nn.
+
+        Inside zone m its field leads out radially (eq. 2), whatever lies that way: zone n's
+        field is evaluated toward a far target along the escape, passing n on the side of its
+        axis (n's centre -> target) the point lies on; that equals the escape where n does not
+        block it (sector 2, eq. 4 toward that target) and follows n's tangent (sector 1, eq. 3)
+        where it does. It is
+        blended in with the depth inside m: 0 at m's boundary, so G stays continuous there,
+        fully from ``inner_ring_m`` deep.
+        """
+        ex, ey = px + ESCAPE_TARGET_M * ax, py + ESCAPE_TARGET_M * ay
+        row = self.za.rows[nn]
+        ux, uy = _unit(ex - row[0], ey - row[1])
+        side = 1.0 if ux * (py - row[1]) - uy * (px - row[0]) >= 0.0 else -1.0
+        fx, fy, _ = zone_field_point(self.params.method, px, py, ex, ey, *row, -side,
+                                     self._ring_m)
+        w = min(1.0, -d_m / max(self.params.inner_ring_m, 1e-6))
+        wx, wy = w * fx + (1.0 - w) * ax, w * fy + (1.0 - w) * ay
+        n = math.hypot(wx, wy)
+        return (wx / n, wy / n) if n > 1e-9 else (ax, ay)
 
     def nearest_two(self, px: float, py: float) -> Pair:
         """Nearest and second nearest zone (index, radial distance [m]); -1 when absent."""
@@ -196,6 +255,9 @@ class FieldEvaluator:
             ax, ay = inside_dir
         if nn < 0:
             return ax, ay, sector, m, d_m
+        if (d_m < 0.0 and d_n >= 0.0 and p.method == 'geometric'
+                and self._group[m] != self._group[nn]):
+            ax, ay = self.escape_around(px, py, ax, ay, d_m, nn)
         bx, by, _ = zone_field_point(p.method, px, py, gx, gy, *za.rows[nn], -side(nn),
                                      self._ring_m)
         row_m, row_n = za.rows[m], za.rows[nn]

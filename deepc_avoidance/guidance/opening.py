@@ -2,10 +2,10 @@
 
 A merge never swallows the vehicle: a common zone that forms (its member set is new) while the
 vehicle is inside it, or that grows over it (the same members, the vehicle outside it at the
-previous build and inside now: a raw sonar's tracks grow as more of a body is seen, scan Monte
-Carlo seeds 53 and 189), is *opened* — its members are used as separate zones (§2.5) — until
-the vehicle is outside its ellipse; then it closes and is passed as one zone. One the vehicle
-drives into is not opened: its escape leads out. While it is open the
+previous build and more than ``GROWN_OVER_M`` inside now: a raw sonar's tracks grow as more of a
+body is seen, scan Monte Carlo seeds 53 and 189), is *opened* — its members are used as separate
+zones (§2.5) — until the vehicle is outside its ellipse; then it closes and is passed as one
+zone. One the vehicle drives into is not opened: its escape leads out. While it is open the
 vehicle follows the way out through free water (``geometry.free_space``): a grid outside every
 single zone, the cost-to-go to the exits outside the common zone, the farthest cell of the way
 seen in a straight line as the target. A seam between overlapping zones is never a passage.
@@ -64,6 +64,14 @@ ROUTE_DEPTH_FACTOR = 0.5
 many vehicle lengths in prediction. The prediction's vehicle turns at the full rate at once; the
 flown one went much deeper (trap Monte Carlo seed 789: predicted 3.4 m into a member zone, flown
 through the zone to 4.6 m inside the rock itself)."""
+
+GROWN_OVER_M = 0.5
+"""A common zone opens when a rebuild moves its boundary deeper than this [m] over the vehicle
+(outside it as built before). Less is jitter of the tracks' fits, and the closed zone's inner
+ring carries a vehicle that rides its tangent on round it: at 0 m a rebuild 0.11 m over the
+vehicle opened a group in a current, which then led it into a seam (currents Monte Carlo seed
+137, clearance 1.1 m; 13.5 m with this). Raw-scan seeds 53 and 189 (grown 2.8-53 m and
+0.14-1.55 m over the vehicle) are still opened and flown clear; at 2.9 m they collided again."""
 
 ROUTE_RECHECK_M = 10.0
 """A static group left as predicted is checked again, from where the vehicle is, this often [m]."""
@@ -213,8 +221,8 @@ class OpenedZones:
         self._build = merged
         return {z.key for z, row in merged
                 if z.key in before and before[z.key] is not row
-                and radial_distance_point(px, py, row) < 0.0
-                <= radial_distance_point(px, py, before[z.key])}
+                and radial_distance_point(px, py, row) < -GROWN_OVER_M
+                and radial_distance_point(px, py, before[z.key]) >= 0.0}
 
     # --- exit or go on, predicted; the free-water route when that leads into a seam --------
     def decide(self, px: float, py: float, yaw: float, goal: Tuple[float, float],
