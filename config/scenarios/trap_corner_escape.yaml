@@ -12,4 +12,4 @@ obstacles:
 - {id: 2, x: 276.601, y: 81.5, a: 96.914, b: 2.97, yaw: 0.497}
 - {id: 3, x: 333.673, y: 185.829, a: 60.992, b: 2.97, yaw: 2.067}
 sonar: {range: 70.33, fov_deg: 120.0, rate_hz: 2.0}
-max_time: 1440.0
+max_time: 900.0
