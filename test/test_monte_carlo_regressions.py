@@ -76,3 +76,22 @@ def test_a_common_zone_whose_boundary_jitters_over_the_vehicle_stays_closed():
     assert row['reached']
     assert not row['collision']
     assert row['min_clearance'] > scenario.vehicle.length
+
+
+
+@pytest.mark.parametrize('seed', (
+    pytest.param(280, marks=pytest.mark.xfail(strict=True, reason=(
+        'known defect: collides (clearance 2.0 m) since a common zone opens as grown over the '
+        'vehicle only beyond GROWN_OVER_M; clear on 2a59931; not traced yet'))),
+    pytest.param(691, marks=pytest.mark.xfail(strict=True, reason=(
+        'known defect: collides (-2.75 m) since the escape goes round the next zone '
+        '(11.9 m clear without it); not traced yet')))))
+def test_scan_seed_that_a_session_19_measure_brought_in(seed):
+    # benchmark --random 1000 --sensor scan: 31 collisions on 2a59931, 25 with the escape
+    # round the next zone and GROWN_OVER_M (8 fixed: 12, 88, 237, 287, 428, 476, 695, 935),
+    # but these two are new. Strict xfails: a fix that flies them clear fails this, and the
+    # mark must go.
+    scenario = generate_scenario(seed)
+    row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
+    assert not row['collision']
+    assert row['min_clearance'] > scenario.vehicle.length / 2.0
