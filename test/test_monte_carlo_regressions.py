@@ -78,7 +78,6 @@ def test_a_common_zone_whose_boundary_jitters_over_the_vehicle_stays_closed():
     assert row['min_clearance'] > scenario.vehicle.length
 
 
-
 @pytest.mark.parametrize('seed', (
     pytest.param(280, marks=pytest.mark.xfail(strict=True, reason=(
         'known defect: collides (clearance 2.0 m) since a common zone opens as grown over the '
