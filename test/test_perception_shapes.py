@@ -246,3 +246,38 @@ def test_a_rock_half_hidden_behind_a_nearer_one_is_cut_by_its_shadow():
                            min_points=3)
     assert shadowed_edges(alone.ranges[g], alone.beam[g], np.array([0]),
                           np.array([len(g)])).tolist() == [False]
+
+
+def test_a_rock_edge_and_a_rock_behind_it_are_not_one_grazing_surface():
+    # Scan Monte Carlo seed 691: at 118-150 m the grazing link (GRAZING_BEAM_FACTOR beam
+    # spacings, 29 m two beams apart at 150 m) joined a rock's edge to the face of a rock
+    # 25 m behind it; the track took the pair's 60-160 m ellipse every other scan. One jump
+    # between two smooth runs is an occlusion edge; a surface at grazing incidence recedes in
+    # steps of similar length and stays one cluster.
+    from deepc_avoidance.perception import clusters
+    near, far = circle(1, 118.0, 0.0, 16.0), circle(2, 150.0, -22.0, 14.0)
+    scan, ret = returns_of([near, far], beams=128)
+    assert np.max(np.abs(np.diff(ret.ranges))) > 20.0            # the shadow edge
+    groups = cluster_returns(ret.xy, ret.ranges, ret.beam, scan.angle_increment,
+                             cluster_distance_m=2.0, min_points=3)
+    assert len(groups) == 2
+    for g in groups:
+        on = [np.allclose(np.hypot(*(ret.xy[g] - (o.x, o.y)).T), o.a, atol=1e-6)
+              for o in (near, far)]
+        assert sum(on) == 1                                     # each on one rock only
+    # the rule is what splits them: the grazing links alone join the two
+    saved = clusters.JUMP_STEP_RATIO
+    try:
+        clusters.JUMP_STEP_RATIO = 0.0
+        assert len(cluster_returns(ret.xy, ret.ranges, ret.beam, scan.angle_increment,
+                                   cluster_distance_m=2.0, min_points=3)) == 1
+    finally:
+        clusters.JUMP_STEP_RATIO = saved
+    # a long thin rock beside the line of sight: its side recedes in steps of 11.5, 6.1, 3.3
+    # and 1 m (12.9 ... 2 m) and is one cluster
+    for y in (6.0, 14.0):
+        scan, ret = returns_of([ObstacleSpec(1, 100.0, y, 40.0, 3.0, 0.0)], beams=128)
+        steps = np.hypot(*np.diff(ret.xy, axis=0).T)
+        assert steps.max() > 11.0
+        assert len(cluster_returns(ret.xy, ret.ranges, ret.beam, scan.angle_increment,
+                                   cluster_distance_m=2.0, min_points=1)) == 1

@@ -284,3 +284,73 @@ def test_a_delete_is_stamped_with_the_time_the_track_was_dropped():
         perception.tracker.update([], EVERYWHERE, 0.5 * k)
     (delete,) = perception.marker_updates()
     assert delete.action == 'delete' and delete.stamp_s == pytest.approx(3.0)
+
+
+def test_a_track_first_seen_cut_takes_no_velocity_from_that_view():
+    # Scan Monte Carlo seed 280: a rock first seen cut by the fan's edge, the view's centre
+    # 17 m off the true one; the first uncut views then gave it 1.5 m/s (the cut centre was
+    # the first entry of its history), and its zone was stretched 90 m toward the vehicle. A
+    # cut view is no position: the first view that is one starts the history.
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    for k in range(18):                      # cut views, then two uncut ones 3 s apart
+        t = 0.5 * k
+        view = (det(50.0, 0.0, t, r=15.0) if t in (5.5, 8.5) else
+                Detection(Shape(33.0, 0.0, 9.0, 6.0, 0.0, 'ellipse', 10), t, cut=True))
+        tracker.update([view], EVERYWHERE, t)
+    (report,) = tracker.reports()
+    assert math.hypot(report.vx_mps, report.vy_mps) < 0.05
+    assert report.x_m == pytest.approx(50.0, abs=1e-6)
+
+
+def test_a_round_mover_seen_only_by_cut_views_keeps_its_velocity_and_moves_on():
+    # Scan Monte Carlo seed 78: a rock crossing at 0.67 m/s was hit for 38 s by views cut
+    # by a shadow only (no position); its history aged out against the hits' time, the
+    # velocity fell to 0 and the track stayed where it was last placed, 25 m behind the rock.
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    for k in range(40):                                        # a circle at 0.65 m/s along y
+        t = 0.5 * k
+        tracker.update([det(50.0, 0.65 * t, t, r=13.0)], EVERYWHERE, t)
+    assert tracker.reports()[0].vy_mps == pytest.approx(0.65, abs=0.02)
+    for k in range(1, 77):                                     # 38 s of cut views only
+        t = 19.5 + 0.5 * k
+        cut = Detection(Shape(45.0, 0.65 * t - 4.0, 8.0, 3.0, 0.0, 'ellipse', 10), t,
+                        cut=True)
+        tracker.update([cut], EVERYWHERE, t)
+    (report,) = tracker.reports()
+    assert report.stamp_s == pytest.approx(57.5)
+    assert report.vy_mps == pytest.approx(0.65, abs=0.02)
+    assert report.y_m == pytest.approx(0.65 * 57.5, abs=0.5)        # moved on with the rock
+
+
+def test_the_extent_contains_the_returns_of_every_hit():
+    # Scan Monte Carlo seed 165: a 35 x 27 m rock tracked as a 27.6 m circle from one side;
+    # the views of its far end were cut (not used for the extent) and lay up to 10.7 m outside
+    # the circle for 60 s. The extent is scaled to contain the returns of each hit.
+    from deepc_avoidance.perception.tracks import cover_factor, MAX_COVER_GROWTH
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    for k in range(6):
+        tracker.update([det(50.0, 0.0, 0.5 * k, r=10.0)], EVERYWHERE, 0.5 * k)
+    angle = np.linspace(-0.4, 0.4, 9)
+    points = np.stack([50.0 + 14.0 * np.cos(angle), 14.0 * np.sin(angle)], axis=-1)
+    cut = Detection(Shape(60.0, 0.0, 6.0, 3.0, 0.0, 'ellipse', 9), 3.0, cut=True,
+                    points=points, origin=np.zeros(2))
+    tracker.update([cut], EVERYWHERE, 3.0)
+    (report,) = tracker.reports()
+    assert min(report.a_m, report.b_m) == pytest.approx(14.0, abs=0.05)
+    assert tracker.counters['extent_grown'] == 1
+    track = next(iter(tracker.tracks.values()))
+    assert cover_factor(points, track, 3.0) == pytest.approx(1.0, abs=1e-9)
+    # not kept: the next hit, with its returns inside, starts from the window's circles
+    inner = Detection(Shape(50.0, 0.0, 10.0, 10.0, 0.0, 'circle', 9), 3.5,
+                      points=points * 0.5 + (25.0, 0.0), origin=np.zeros(2))
+    tracker.update([inner], EVERYWHERE, 3.5)
+    assert tracker.counters['extent_grown'] == 1
+    assert tracker.reports()[0].a_m == pytest.approx(10.0, abs=0.05)
+    # returns more than MAX_COVER_GROWTH out are not this body's: no growth
+    far = Detection(Shape(60.0, 0.0, 6.0, 3.0, 0.0, 'ellipse', 9), 4.0, cut=True,
+                    points=(points - (50.0, 0.0)) * (16.0 / 14.0) + (50.0, 0.0),
+                    origin=np.zeros(2))
+    assert cover_factor(far.points, track, 4.0) > MAX_COVER_GROWTH
+    tracker.update([far], EVERYWHERE, 4.0)
+    assert tracker.counters['extent_grown'] == 1
+    assert tracker.reports()[0].a_m == pytest.approx(10.0, abs=0.05)

@@ -158,3 +158,31 @@ def test_the_way_out_is_predicted_with_the_turn_the_vehicle_has_latched():
     assert clearance(1.0) < 0.0                     # left: through the rock's zone
     assert clearance(-1.0) > 0.0 and clearance(None) == clearance(-1.0)
     assert math.isfinite(clearance(None))
+
+
+def test_a_long_way_turn_is_not_released_into_the_circle_it_avoided():
+    # Scan Monte Carlo seed 12: the gradient was 91 deg right of the heading, the right-hand
+    # turning circle cut a zone, so the turn was latched left (the long way). The gradient then
+    # swung back to 89 deg right: the latch was released ("within 90 deg either way") and the
+    # vehicle, 2.4 s into its left turn, turned right into that zone (-2.7 m). Released that
+    # way only when the shorter turn would now be chosen.
+    import math
+    from deepc_avoidance.geometry.zones import ZoneArrays
+    from deepc_avoidance.guidance.latch import turn_direction, TurnLatch
+    from deepc_avoidance.types import Obstacle
+    params = GuidanceParams()
+    g = Guidance(params)
+    g.set_world([Obstacle.circle('r', 20.0, -25.0, 3.0)], (0.0, 0.0))   # on the right circle
+    leaves = ZoneArrays.of(g.zones)
+    latch = TurnLatch()
+    assert latch.course(math.radians(-91.0), 0.0, 0.0, 0.0, leaves, params) == \
+        pytest.approx(0.75 * math.pi)                          # heading + 135 deg
+    assert latch.side == 1.0                                   # left: the long way
+    back = math.radians(-89.0)                                 # within 90 deg, on the right
+    assert turn_direction(back, 0.0, 0.0, 0.0, leaves, params) == 1.0
+    assert latch.course(back, 0.0, 0.0, 0.0, leaves, params) == pytest.approx(0.75 * math.pi)
+    assert latch.side == 1.0                                   # still latched left
+    # with the zone gone the shorter turn is clear: released, the gradient published
+    empty = ZoneArrays.of([])
+    assert latch.course(back, 0.0, 0.0, 0.0, empty, params) == pytest.approx(back)
+    assert latch.side is None

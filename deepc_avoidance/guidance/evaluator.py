@@ -66,6 +66,7 @@ class FieldEvaluator:
         self.za = ZoneArrays.of(zones) if za is None else za
         group = {k: z.key for z in opened for k in z.members}
         self._group = tuple(group.get(z.key, z.key) for z in zones)   # own key when alone
+        self._group_array = np.array(self._group, object)
         self._ring_m = ring_width_m(params)
         self._members: Dict[str, ZoneArrays] = {}
 
@@ -101,7 +102,7 @@ class FieldEvaluator:
             g_m = np.where(in_member[:, None], inside_dir, g_m)
         if nn is None:
             return g_m
-        group = np.array(self._group, object)
+        group = self._group_array
         around = (d[rows, m] < 0.0) & (d[rows, nn] >= 0.0) & (group[m] != group[nn])
         if p.method == 'geometric' and np.any(around):
             g_m = g_m.copy()
@@ -191,9 +192,8 @@ class FieldEvaluator:
         field is evaluated toward a far target along the escape, passing n on the side of its
         axis (n's centre -> target) the point lies on; that equals the escape where n does not
         block it (sector 2, eq. 4 toward that target) and follows n's tangent (sector 1, eq. 3)
-        where it does. It is
-        blended in with the depth inside m: 0 at m's boundary, so G stays continuous there,
-        fully from ``inner_ring_m`` deep.
+        where it does. It is blended in with the depth inside m: 0 at m's boundary, so G stays
+        continuous there, fully from ``inner_ring_m`` deep.
         """
         ex, ey = px + ESCAPE_TARGET_M * ax, py + ESCAPE_TARGET_M * ay
         row = self.za.rows[nn]

@@ -13,8 +13,12 @@ its way out points back), and the turn decided for the first course may then cut
 the other way round does not (trap Monte Carlo seed 799: a cup of rocks). The latched direction
 is reversed when its circle cuts into a single zone and the other one's stays at least a vehicle
 length further out (the hysteresis keeps it from flipping). The gradient itself is unchanged; the
-latch is released when the gradient is within 90 deg of the heading (either way), and by
-``release``.
+latch is released when the turn still to go is within 90 deg, and by ``release``. A gradient
+that comes back within 90 deg of the heading the other way releases it only where that shorter
+turn would now be chosen (``turn_direction``): a latch that took the long way because the short
+turn's circle cut a zone was released as the gradient swung back across 90 deg, and the vehicle,
+2.4 s into its left turn, turned right into that zone (scan Monte Carlo seed 12, after the
+tracker's fixes of session 20: -2.7 m).
 """
 
 from __future__ import annotations
@@ -56,8 +60,13 @@ class TurnLatch:
                 return course
             self.side = turn_direction(delta, yaw, px, py, leaves, params)
         to_go = math.fmod(self.side * delta + 2.0 * math.pi, 2.0 * math.pi)
-        if to_go <= REVERSAL_RAD or to_go >= 2.0 * math.pi - REVERSAL_RAD:
+        if to_go <= REVERSAL_RAD:
             self.side = None
+            return course
+        if to_go >= 2.0 * math.pi - REVERSAL_RAD and (
+                not len(leaves)
+                or turn_direction(delta, yaw, px, py, leaves, params) != self.side):
+            self.side = None      # back within 90 deg the other way, and that turn is clear
             return course
         if len(leaves):
             depth = arc_depths(delta, yaw, px, py, leaves, params)

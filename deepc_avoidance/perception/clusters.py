@@ -41,6 +41,16 @@ GRAZING_MAX_GAP = 2
 """... for returns at most this many beams apart (one lost beam bridged): the wider gaps of
 ``MAX_BEAM_GAP`` at the grazing factor would merge neighbouring obstacles far away."""
 
+JUMP_STEP_RATIO = 0.4
+"""A grazing link (one that only ``GRAZING_BEAM_FACTOR`` allows) is an occlusion jump, and is
+not made, when the steps into its near return and out of its far return (from the return before
+it and to the one after it in beam order) are both shorter than this fraction of it: one large
+step between two smooth runs is the edge of a rock and the face of another behind it, where a
+surface seen near grazing recedes in steps of similar length (Monte Carlo ``--sensor scan``
+seed 691: a rock's edge at 118 m joined, every other scan, the rock 25 m behind it; the track
+took the pair's 60-160 m ellipse in turns with its own 18 m one, and its zone swept over the
+vehicle). Where either neighbour is missing the link is made, as before."""
+
 LINK_LOOKAHEAD = 3
 """A return of a fan is linked to at most this many following returns in beam order."""
 
@@ -81,11 +91,34 @@ def _fan_labels(xy: np.ndarray, ranges: np.ndarray, beam: np.ndarray, beam_width
             grazing = link_distance(cluster_distance_m, beam_width_rad,
                                     np.maximum(ranges[step:], ranges[:-step]), gap,
                                     GRAZING_BEAM_FACTOR)
-            ok |= (d <= grazing) & (gap <= GRAZING_MAX_GAP)
+            graze = (d <= grazing) & (gap <= GRAZING_MAX_GAP) & ~ok
+            if graze.any():
+                graze[_occlusion_jumps(xy, beam, np.flatnonzero(graze), step, d)] = False
+            ok |= graze
         hit = np.flatnonzero(ok)
         rows.append(hit)
         cols.append(hit + step)
     return _components(n, np.concatenate(rows), np.concatenate(cols))
+
+
+def _occlusion_jumps(xy: np.ndarray, beam: np.ndarray, i: np.ndarray, step: int,
+                     d: np.ndarray) -> np.ndarray:
+    """
+    Return the links (i, i + step) among the grazing ones that are occlusion jumps (indices of i).
+
+    See ``JUMP_STEP_RATIO``: both neighbouring steps (i - 1 -> i and j -> j + 1, each within
+    ``MAX_BEAM_GAP`` beams) exist and are shorter than that fraction of the link ``d[i]``.
+    """
+    n = len(xy)
+    j = i + step
+    h, k = i - 1, j + 1
+    ok = (h >= 0) & (k < n)
+    i, j, h, k = i[ok], j[ok], h[ok], k[ok]
+    near = ((beam[i] - beam[h] <= MAX_BEAM_GAP)
+            & (np.hypot(*(xy[i] - xy[h]).T) < JUMP_STEP_RATIO * d[i]))
+    far = ((beam[k] - beam[j] <= MAX_BEAM_GAP)
+           & (np.hypot(*(xy[k] - xy[j]).T) < JUMP_STEP_RATIO * d[i]))
+    return i[near & far]
 
 
 def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:

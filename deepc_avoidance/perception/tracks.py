@@ -92,6 +92,13 @@ ACCUMULATED_POINTS = 200
 UNION_EVERY = 4
 """That shape is recomputed every this many hits (it changes slowly)."""
 
+MAX_COVER_GROWTH = 1.5
+"""A hit's returns outside the extent grow it (``cover_factor``) by at most this factor; returns
+farther out are not this body's (a wrong association, or a track whose centre is off) and leave
+it as it is. The growth is not kept: the next hit starts from the window's shapes again (kept,
+it fed the gate, which grows with the size, and a track of two rocks and a mover grew to 2 km
+in scan Monte Carlo seed 15 and 38)."""
+
 
 @dataclass
 class Track:
@@ -115,6 +122,7 @@ class Track:
         default_factory=lambda: deque(maxlen=ACCUMULATED_HITS))   # (t, points, sonar origin)
     union: Optional[Shape] = None      # the latest shape of the accumulated returns
     hits: int = 0
+    placed: bool = True     # False: history holds only the centre of a cut view (no position)
 
     def predict(self, t_s: float, max_speed_mps: float = math.inf) -> Tuple[float, float]:
         """
@@ -151,6 +159,27 @@ class TrackReport:
     confirmed: bool
 
 
+def cover_factor(points: np.ndarray, track: 'Track', t_s: float) -> float:
+    """
+    Return how much the track's extent must be scaled to contain a hit's returns (>= 1 grows).
+
+    The extent (the largest recent circle, or shape, of the window) is placed at the track's
+    position moved on to the hit's time; the factor is the largest normalised radius
+    sqrt((u / a)^2 + (v / b)^2) of the returns in its axes. A hit whose returns lie outside the
+    extent (a view cut by the fan's edge or a shadow is not used for the extent itself, nor a
+    round body's failed circle fit) would otherwise leave part of what the sonar sees outside
+    the track: scan Monte Carlo seed 165, a 35 x 27 m rock tracked as a 27.6 m circle from its
+    first side, returns up to 10.7 m outside it for 60 s, the vehicle flew round the circle's
+    zone into it (clearance 0.07 m).
+    """
+    dt = max(0.0, t_s - track.history[-1][0])
+    d = points - (track.x_m + track.vx_mps * dt, track.y_m + track.vy_mps * dt)
+    c, s = math.cos(track.yaw_rad), math.sin(track.yaw_rad)
+    u = (c * d[:, 0] + s * d[:, 1]) / max(track.a_m, 1e-9)
+    v = (-s * d[:, 0] + c * d[:, 1]) / max(track.b_m, 1e-9)
+    return float(np.sqrt(np.max(u * u + v * v)))
+
+
 def _round(shapes: Sequence[Shape]) -> bool:
     """Tell whether at least half of ``shapes`` (and at least one) are circles."""
     circles = sum(1 for sh in shapes if sh.kind == 'circle')
@@ -179,7 +208,7 @@ class SonarTracker:
         self._deleted: List[int] = []
         self.pruned_s: Optional[float] = None   # latest time tracks were dropped at [s]
         self.counters: Dict[str, int] = {'confirmed': 0, 'dropped': 0, 'velocity_jump': 0,
-                                         'created': 0}
+                                         'created': 0, 'extent_grown': 0}
 
     # -- one scan ---------------------------------------------------------------------------
 
@@ -235,7 +264,8 @@ class SonarTracker:
         track = Track(self._next_id, deque([(det.t_s, s.x_m, s.y_m)], maxlen=HISTORY),
                       deque([s] if det.trusted else [], maxlen=EXTENT_WINDOW),
                       deque([True], maxlen=self.confirm_window),
-                      det.t_s, x_m=s.x_m, y_m=s.y_m, a_m=s.a_m, b_m=s.b_m, yaw_rad=s.yaw_rad)
+                      det.t_s, x_m=s.x_m, y_m=s.y_m, a_m=s.a_m, b_m=s.b_m, yaw_rad=s.yaw_rad,
+                      placed=det.trusted)
         if det.points is not None and det.origin is not None:
             track.cloud.append((det.t_s, det.points, det.origin))
         self._next_id += 1
@@ -250,11 +280,27 @@ class SonarTracker:
             pass        # a round body's failed circle fit, or a view cut by the fan's edge or
             #             the range limit (its centre slides along a long body as the
             #             vehicle passes): a hit, but not a position
+        elif not track.placed:
+            # the first position of a track created from a cut view: that view's centre was
+            # kept only to predict it, and is no position for the velocity (scan Monte Carlo
+            # seed 280: a rock first seen cut 17 m off its centre got 1.5 m/s, and its zone
+            # was stretched 90 m toward the vehicle)
+            track.history.clear()
+            track.history.append((det.t_s, s.x_m, s.y_m))
+            track.placed = True
         elif det.t_s <= track.history[-1][0] + 1e-6:      # same time: replace
             track.history[-1] = (track.history[-1][0], s.x_m, s.y_m)
         else:
             track.history.append((det.t_s, s.x_m, s.y_m))
-        while len(track.history) > 2 and track.history[0][0] < det.t_s - LONG_WINDOW_S:
+        # A round body's history is aged against its newest position, not this hit: hits
+        # that give no position (views cut by the fan's edge or a shadow, failed circle fits)
+        # leave its velocity as it was, and the report moves the track on with it (scan Monte
+        # Carlo seed 78: a rock crossing at 0.67 m/s, hit for 38 s by cut views only, kept its
+        # place and lost its velocity as the history aged out; it was 25 m further on, in the
+        # vehicle's way). A circle's centre is a position; the centres of a long body's views
+        # slide along it as the vehicle passes, and a velocity from them must age out.
+        newest = track.history[-1][0] if round_body else det.t_s
+        while len(track.history) > 2 and track.history[0][0] < newest - LONG_WINDOW_S:
             track.history.popleft()
         if det.trusted:
             track.shapes.append(s)
@@ -286,6 +332,11 @@ class SonarTracker:
                     biggest.a_m * biggest.b_m:
                 biggest = track.union
         track.a_m, track.b_m, track.yaw_rad = biggest.a_m, biggest.b_m, biggest.yaw_rad
+        if det.points is not None and len(det.points):
+            grow = cover_factor(det.points, track, det.t_s)
+            if 1.0 < grow <= MAX_COVER_GROWTH:
+                track.a_m, track.b_m = track.a_m * grow, track.b_m * grow
+                self.counters['extent_grown'] += 1
         self._check_confirmed(track)
 
     def _accumulated_shapes(self) -> None:
