@@ -78,19 +78,23 @@ def test_a_common_zone_whose_boundary_jitters_over_the_vehicle_stays_closed():
     assert row['min_clearance'] > scenario.vehicle.length
 
 
-@pytest.mark.parametrize('seed', (
-    pytest.param(280, marks=pytest.mark.xfail(strict=True, reason=(
-        'known defect: collides (clearance 2.0 m) since a common zone opens as grown over the '
-        'vehicle only beyond GROWN_OVER_M; clear on 2a59931; not traced yet'))),
-    pytest.param(691, marks=pytest.mark.xfail(strict=True, reason=(
-        'known defect: collides (-2.75 m) since the escape goes round the next zone '
-        '(11.9 m clear without it); not traced yet')))))
-def test_scan_seed_that_a_session_19_measure_brought_in(seed):
-    # benchmark --random 1000 --sensor scan: 31 collisions on 2a59931, 25 with the escape
-    # round the next zone and GROWN_OVER_M (8 fixed: 12, 88, 237, 287, 428, 476, 695, 935),
-    # but these two are new. Strict xfails: a fix that flies them clear fails this, and the
-    # mark must go.
+@pytest.mark.parametrize('seed', (280, 691, 78, 165, 186, 187))
+def test_scan_seed_whose_collision_came_from_the_perception_is_flown_clear(seed):
+    # benchmark --random 1000 --sensor scan at 9ae8505 (seeds 280 and 691 were strict xfails
+    # there) and in the scan Monte Carlo 0-199 while the fixes of session 20 went in; each
+    # traced tick by tick to the tracks (docs/METHOD.md, "What the raw sonar got wrong"):
+    # 691: a rock's edge and the rock 25 m behind it joined by a grazing link, the pair's
+    #   60-160 m ellipse every other scan (perception.clusters, JUMP_STEP_RATIO): -2.75 m;
+    # 280: a track created from a cut view took 1.5 m/s from its centre (tracks, placed): 2.0 m;
+    # 78: a crossing rock hit by cut views only lost its velocity as the history aged out, and
+    #   stayed 25 m behind (round bodies age against their newest position): -1.0 m;
+    # 165: a 35 x 27 m rock tracked as a 27.6 m circle, returns 10.7 m outside it (the extent
+    #   grows to contain a hit's returns, cover_factor): 0.07 m; with the rock's extent grown
+    #   the common zone of it and its neighbour covers the goal, so the vehicle loiters beside
+    #   it (reached on 9ae8505, through the part of the rock the circle left out);
+    # 186, 187: movers seen in cut views only were never confirmed: -3.3 m, -2.3 m.
     scenario = generate_scenario(seed)
     row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
+    assert row['reached'] == (seed != 165)
     assert not row['collision']
     assert row['min_clearance'] > scenario.vehicle.length / 2.0

@@ -354,3 +354,22 @@ def test_the_extent_contains_the_returns_of_every_hit():
     tracker.update([far], EVERYWHERE, 4.0)
     assert tracker.counters['extent_grown'] == 1
     assert tracker.reports()[0].a_m == pytest.approx(10.0, abs=0.05)
+
+
+def test_a_body_seen_in_cut_views_only_is_confirmed_where_it_was_last_seen():
+    # Scan Monte Carlo seed 187: a 27 x 17 m mover closing in from the side was seen for 24 s
+    # only in views cut by the fan's edge; a track needed an uncut shape to be confirmed, so
+    # the guidance got it when the vehicle was already inside its zone (-2.3 m). M of N
+    # confirms it; it is placed at its latest view, with the largest of its recent cut shapes.
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    sizes = (20.0, 25.0, 22.0, 21.0)
+    for k, a in enumerate(sizes):
+        t = 0.5 * k
+        view = Detection(Shape(80.0 - 0.3 * t, -190.0 - 0.6 * t, a, 0.6 * a, 0.4, 'ellipse', 40),
+                         t, cut=True)
+        tracker.update([view], EVERYWHERE, t)
+        assert bool(tracker.reports()) == (k >= 2)                 # 3 of 5
+    (report,) = tracker.reports()
+    assert (report.x_m, report.y_m) == (pytest.approx(80.0 - 0.45), pytest.approx(-190.0 - 0.9))
+    assert report.a_m == pytest.approx(25.0)                         # the largest recent one
+    assert (report.vx_mps, report.vy_mps) == (0.0, 0.0)              # no velocity from them

@@ -34,7 +34,11 @@ Tracks of sonar clusters: association, M-of-N confirmation, velocity, memory (no
   from one side is covered by the back-side rule of ``shapes``; as more is seen (or when the
   one-sided views leave the window) it converges to the shape of the recent views. An
   ellipse of a cluster cut by the range limit or the edge of the fan is not used (it may miss
-  the cut-off part): a track is confirmed only once it has a shape that is not cut.
+  the cut-off part) while the track has one that is not cut. A track seen in cut views only
+  (a large body close beside the vehicle, at the edge of the fan) is confirmed by M of N like
+  any other, placed at its latest view with the largest of its recent cut shapes: it was never
+  confirmed before, and scan Monte Carlo seed 187's 27 x 17 m mover, seen cut for 24 s as it
+  closed in from the side, reached the guidance only when the vehicle was inside its zone.
 * **Memory**: a confirmed track is kept (and re-published) while out of view until it has not
   been hit for ``track_memory`` seconds; it is dropped earlier when ``confirm_window``
   successive covering scans missed it (in view and not there). Ids are stable integers from 1,
@@ -123,6 +127,7 @@ class Track:
     union: Optional[Shape] = None      # the latest shape of the accumulated returns
     hits: int = 0
     placed: bool = True     # False: history holds only the centre of a cut view (no position)
+    cut_shapes: Deque[Shape] = field(default_factory=lambda: deque(maxlen=EXTENT_WINDOW))
 
     def predict(self, t_s: float, max_speed_mps: float = math.inf) -> Tuple[float, float]:
         """
@@ -266,6 +271,8 @@ class SonarTracker:
                       deque([True], maxlen=self.confirm_window),
                       det.t_s, x_m=s.x_m, y_m=s.y_m, a_m=s.a_m, b_m=s.b_m, yaw_rad=s.yaw_rad,
                       placed=det.trusted)
+        if not det.trusted:
+            track.cut_shapes.append(s)
         if det.points is not None and det.origin is not None:
             track.cloud.append((det.t_s, det.points, det.origin))
         self._next_id += 1
@@ -277,9 +284,13 @@ class SonarTracker:
         s = det.shape
         round_body = _round(track.shapes)
         if s.kind != 'circle' and (round_body or det.cut):
-            pass        # a round body's failed circle fit, or a view cut by the fan's edge or
-            #             the range limit (its centre slides along a long body as the
-            #             vehicle passes): a hit, but not a position
+            # a round body's failed circle fit, or a view cut by the fan's edge or the range
+            # limit (its centre slides along a long body as the vehicle passes): a hit, but not
+            # a position -- except for a track seen in cut views only, which is placed at its
+            # latest one (no velocity from them)
+            if not track.placed:
+                track.history.clear()
+                track.history.append((det.t_s, s.x_m, s.y_m))
         elif not track.placed:
             # the first position of a track created from a cut view: that view's centre was
             # kept only to predict it, and is no position for the velocity (scan Monte Carlo
@@ -317,7 +328,9 @@ class SonarTracker:
             vx = vy = 0.0
             x, y = s.x_m, s.y_m
         track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
-        shapes = list(track.shapes) or [s]
+        if not det.trusted:
+            track.cut_shapes.append(s)
+        shapes = list(track.shapes) or list(track.cut_shapes) or [s]
         if det.points is not None and det.origin is not None:
             track.cloud.append((det.t_s, det.points, det.origin))
         if _round(shapes):                          # a circle most of the time: a round body
@@ -375,7 +388,8 @@ class SonarTracker:
                 track.x_m, track.y_m = union.x_m, union.y_m   # a still body: all it showed
 
     def _check_confirmed(self, track: Track) -> None:
-        if not track.confirmed and track.shapes and sum(track.window) >= self.confirm_hits:
+        if not track.confirmed and (track.shapes or track.cut_shapes) and \
+                sum(track.window) >= self.confirm_hits:
             track.confirmed = True
             self.counters['confirmed'] += 1
 
