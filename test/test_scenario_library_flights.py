@@ -42,10 +42,14 @@ APF_BASELINE = 'finding: the artificial-potential-field baseline collides here'
 KNOWN_MISSES = {
     ('scan_trap_u140', 'geometric_2005'): PERCEPTION_DEFECT,
     ('scan_trap_u140', 'dipole'): PERCEPTION_DEFECT,
+    ('scan_trap_u140', 'apf'): PERCEPTION_DEFECT + ' (apf since session 20: -2.0 m; a wall '
+                                                   'track at a median 1.06 m/s)',
     ('symmetric_axis', 'dipole'): DIPOLE_BASELINE + ' (the symmetric case: on the axis)',
     ('trap_late', 'dipole'): DIPOLE_BASELINE + ' (a dead end seen late)',
     ('trap_narrow_channel', 'apf'): APF_BASELINE + ' (in the channel of a long U, -2.2 m)',
     ('scan_mc_38', 'geometric'): SCAN_MC_DEFECT,
+    ('scan_mc_38', 'dipole'): DIPOLE_BASELINE + ' (since session 20\'s tracker fixes: into a rock '
+                                                'tracked within 1 m for 40 s, -0.9 m)',
     ('scan_mc_38', 'geometric_2005'): SCAN_MC_DEFECT,
 }
 

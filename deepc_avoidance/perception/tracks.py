@@ -87,6 +87,10 @@ STILL_MPS = 0.3
 """A body that is not round and moves slower than this is placed at the centre of all that was
 seen of it (its accumulated returns) [m/s]."""
 
+MOVER_POINTS = 10
+"""A round body moving at least ``STILL_MPS`` with at least this many positions keeps its
+velocity through hits that give no position (see ``SonarTracker._hit``)."""
+
 ACCUMULATED_HITS = 40
 """Hits whose returns are kept per track for the shape of a body that is not round."""
 
@@ -309,8 +313,13 @@ class SonarTracker:
         # Carlo seed 78: a rock crossing at 0.67 m/s, hit for 38 s by cut views only, kept its
         # place and lost its velocity as the history aged out; it was 25 m further on, in the
         # vehicle's way). A circle's centre is a position; the centres of a long body's views
-        # slide along it as the vehicle passes, and a velocity from them must age out.
-        newest = track.history[-1][0] if round_body else det.t_s
+        # slide along it as the vehicle passes, and a velocity from them must age out. So must
+        # a round body's below STILL_MPS or from fewer than MOVER_POINTS positions: kept, the
+        # jitter of a rock's fit moved it on for good (scan_cluttered_field, dipole: its zones
+        # stretched along the drift and the goal was not reached in 400 s).
+        moving = (math.hypot(track.vx_mps, track.vy_mps) >= STILL_MPS
+                  and len(track.history) >= MOVER_POINTS)
+        newest = track.history[-1][0] if round_body and moving else det.t_s
         while len(track.history) > 2 and track.history[0][0] < newest - LONG_WINDOW_S:
             track.history.popleft()
         if det.trusted:
