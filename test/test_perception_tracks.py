@@ -361,6 +361,7 @@ def test_a_body_seen_in_cut_views_only_is_confirmed_where_it_was_last_seen():
     # only in views cut by the fan's edge; a track needed an uncut shape to be confirmed, so
     # the guidance got it when the vehicle was already inside its zone (-2.3 m). M of N
     # confirms it; it is placed at its latest view, with the largest of its recent cut shapes.
+    from deepc_avoidance.perception.tracks import CUT_ONLY_GROWTH
     tracker = SonarTracker(confirm_hits=3, confirm_window=5)
     sizes = (20.0, 25.0, 22.0, 21.0)
     for k, a in enumerate(sizes):
@@ -371,5 +372,6 @@ def test_a_body_seen_in_cut_views_only_is_confirmed_where_it_was_last_seen():
         assert bool(tracker.reports()) == (k >= 2)                 # 3 of 5
     (report,) = tracker.reports()
     assert (report.x_m, report.y_m) == (pytest.approx(80.0 - 0.45), pytest.approx(-190.0 - 0.9))
-    assert report.a_m == pytest.approx(25.0)                         # the largest recent one
+    assert report.a_m == pytest.approx(25.0 * CUT_ONLY_GROWTH)       # the largest recent one,
+    #                                                                  grown for the cut part
     assert (report.vx_mps, report.vy_mps) == (0.0, 0.0)              # no velocity from them

@@ -36,7 +36,8 @@ Tracks of sonar clusters: association, M-of-N confirmation, velocity, memory (no
   ellipse of a cluster cut by the range limit or the edge of the fan is not used (it may miss
   the cut-off part) while the track has one that is not cut. A track seen in cut views only
   (a large body close beside the vehicle, at the edge of the fan) is confirmed by M of N like
-  any other, placed at its latest view with the largest of its recent cut shapes: it was never
+  any other, placed at its latest view with the largest of its recent cut shapes grown by
+  ``CUT_ONLY_GROWTH`` (a cut view misses the cut-off part): it was never
   confirmed before, and scan Monte Carlo seed 187's 27 x 17 m mover, seen cut for 24 s as it
   closed in from the side, reached the guidance only when the vehicle was inside its zone.
 * **Memory**: a confirmed track is kept (and re-published) while out of view until it has not
@@ -99,6 +100,11 @@ ACCUMULATED_POINTS = 200
 
 UNION_EVERY = 4
 """That shape is recomputed every this many hits (it changes slowly)."""
+
+CUT_ONLY_GROWTH = 1.5
+"""A track seen in cut views only takes the largest of them grown by this factor: a view cut by
+the fan's edge misses the cut-off part (measured on the library's scan scenarios: 8.6-10.6 m
+for a 12 m rock, 7.9 m for an 8 m one; the extent must not be below the body's)."""
 
 MAX_COVER_GROWTH = 1.5
 """A hit's returns outside the extent grow it (``cover_factor``) by at most this factor; returns
@@ -339,7 +345,9 @@ class SonarTracker:
         track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
         if not det.trusted:
             track.cut_shapes.append(s)
-        shapes = list(track.shapes) or list(track.cut_shapes) or [s]
+        shapes = list(track.shapes) or [sh._replace(a_m=CUT_ONLY_GROWTH * sh.a_m,
+                                                    b_m=CUT_ONLY_GROWTH * sh.b_m)
+                                        for sh in track.cut_shapes] or [s]
         if det.points is not None and det.origin is not None:
             track.cloud.append((det.t_s, det.points, det.origin))
         if _round(shapes):                          # a circle most of the time: a round body
