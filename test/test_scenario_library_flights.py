@@ -48,8 +48,6 @@ KNOWN_MISSES = {
     ('trap_late', 'dipole'): DIPOLE_BASELINE + ' (a dead end seen late)',
     ('trap_narrow_channel', 'apf'): APF_BASELINE + ' (in the channel of a long U, -2.2 m)',
     ('scan_mc_38', 'geometric'): SCAN_MC_DEFECT,
-    ('scan_mc_38', 'dipole'): DIPOLE_BASELINE + ' (since the tracker fixes of session 20: into a '
-                                                'rock tracked within 1 m for 40 s, -0.9 m)',
     ('scan_mc_38', 'geometric_2005'): SCAN_MC_DEFECT,
 }
 
