@@ -263,7 +263,7 @@ def test_a_report_that_changed_always_has_a_newer_stamp():
         tracker.update([det(50.0, 0.5 * k, 0.5 * k)], EVERYWHERE, 0.5 * k)
     before = tracker.reports()[0]
     assert before.stamp_s == pytest.approx(19.5) and before.vy_mps == pytest.approx(1.0, abs=0.02)
-    cut = Detection(Shape(50.0, 12.0, 6.0, 2.0, 0.3, 'ellipse', 10), 20.0, cut=True)
+    cut = Detection(Shape(50.0, 18.0, 6.0, 2.0, 0.3, 'ellipse', 10), 20.0, cut=True)
     tracker.update([cut], EVERYWHERE, 20.0)
     after = tracker.reports()[0]
     assert after.stamp_s == pytest.approx(20.0)
@@ -375,3 +375,42 @@ def test_a_body_seen_in_cut_views_only_is_confirmed_where_it_was_last_seen():
     assert report.a_m == pytest.approx(25.0 * CUT_ONLY_GROWTH)       # the largest recent one,
     #                                                                  grown for the cut part
     assert (report.vx_mps, report.vy_mps) == (0.0, 0.0)              # no velocity from them
+
+
+def test_a_patch_of_a_body_seen_from_close_by_is_no_position():
+    # Scan Monte Carlo seed 64: the vehicle 0.6 m from a 19 m rock saw 3 m of its face and
+    # fitted a 0.7 m circle there; taken as the track's position, the centre jumped 18 m onto
+    # the vehicle, and escaping from that centre led into the rock (-7.4 m).
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    for k in range(10):
+        tracker.update([det(307.0, 79.0, 0.5 * k, r=19.0)], EVERYWHERE, 0.5 * k)
+    for k in range(10, 14):
+        patch = det(307.0, 60.0, 0.5 * k, r=0.7)
+        tracker.update([patch], EVERYWHERE, 0.5 * k)
+        (report,) = tracker.reports()
+        assert report.stamp_s == pytest.approx(0.5 * k)               # a hit,
+        assert (report.x_m, report.y_m) == (pytest.approx(307.0), pytest.approx(79.0))
+        assert report.a_m == pytest.approx(19.0)
+        assert math.hypot(report.vx_mps, report.vy_mps) < 1e-6
+    # a view of half the body's size or more is a position (the fits of one rock vary; the
+    # round track refits its centre at its radius, so it moves toward the view, not onto it)
+    tracker.update([det(310.0, 79.0, 7.5, r=10.0)], EVERYWHERE, 7.5)
+    assert 308.0 < tracker.reports()[0].x_m < 310.0
+
+
+def test_the_gate_of_a_long_track_reaches_its_semi_major_axis_only_along_it():
+    # Scan Monte Carlo seed 64: a 67 x 14 m track (a thin rock seen cut) took the view of
+    # another rock 82 m off across its short axis -- the gate used the semi-major axis for
+    # every bearing -- and the union of the two grew to 209 m.
+    from deepc_avoidance.perception.tracks import radius_along
+    axes = np.array([[67.0, 14.0, 0.0]])
+    along = radius_along(axes, np.array([[[10.0, 0.0], [0.0, -3.0], [1.0, 1.0], [0.0, 0.0]]]))
+    diagonal = 67.0 * 14.0 / math.sqrt(0.5 * (67.0 ** 2 + 14.0 ** 2))
+    assert along[0] == pytest.approx([67.0, 14.0, diagonal, 67.0])
+    for offset, same in (((0.0, 60.0), False), ((60.0, 0.0), True)):
+        tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+        long_view = Detection(Shape(0.0, 0.0, 67.0, 14.0, 0.0, 'ellipse', 40), 0.0)
+        tracker.update([long_view], EVERYWHERE, 0.0)
+        other = det(offset[0], offset[1], 0.5, r=8.0)
+        tracker.update([other], EVERYWHERE, 0.5)
+        assert len(tracker.tracks) == (1 if same else 2)

@@ -106,6 +106,13 @@ CUT_ONLY_GROWTH = 1.5
 the fan's edge misses the cut-off part (measured on the library's scan scenarios: 8.6-10.6 m
 for a 12 m rock, 7.9 m for an 8 m one; the extent must not be below the body's)."""
 
+PARTIAL_VIEW_RATIO = 0.5
+"""A view whose semi-major axis is below this fraction of the smallest semi-minor axis of the
+track's recent shapes is a patch of the body, not the body: a hit but no position (scan Monte
+Carlo seed 64: the vehicle 0.6 m from a 19 m rock saw 3 m of its face, fitted a 0.7 m circle
+there, and the track's centre jumped 18 m onto the vehicle; escaping from it led into the
+rock)."""
+
 MAX_COVER_GROWTH = 1.5
 """A hit's returns outside the extent grow it (``cover_factor``) by at most this factor; returns
 farther out are not this body's (a wrong association, or a track whose centre is off) and leave
@@ -157,6 +164,11 @@ class Track:
                     vx, vy = vx * max_speed_mps / speed, vy * max_speed_mps / speed
         return self.x_m + vx * dt, self.y_m + vy * dt
 
+    def restart(self, t_s: float, x_m: float, y_m: float) -> None:
+        """Start the position history again from one position (the older ones are no use)."""
+        self.history.clear()
+        self.history.append((t_s, x_m, y_m))
+
 
 @dataclass(frozen=True)
 class TrackReport:
@@ -193,6 +205,24 @@ def cover_factor(points: np.ndarray, track: 'Track', t_s: float) -> float:
     u = (c * d[:, 0] + s * d[:, 1]) / max(track.a_m, 1e-9)
     v = (-s * d[:, 0] + c * d[:, 1]) / max(track.b_m, 1e-9)
     return float(np.sqrt(np.max(u * u + v * v)))
+
+
+def radius_along(axes: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """
+    Return each ellipse's radius along the given directions [m].
+
+    :param axes: (m, 3) semi-axes a, b [m] and yaw [rad] of m ellipses.
+    :param offsets: (m, n, 2) n direction vectors per ellipse (any length; zero gives a).
+    :return: (m, n) distance from each centre to its boundary along each direction [m].
+    """
+    a, b, yaw = (axes[:, k:k + 1] for k in range(3))
+    c, s = np.cos(yaw), np.sin(yaw)
+    u = c * offsets[..., 0] + s * offsets[..., 1]
+    v = -s * offsets[..., 0] + c * offsets[..., 1]
+    norm = np.hypot(u, v)
+    u = np.where(norm > 0.0, u / np.where(norm > 0.0, norm, 1.0), 1.0)
+    v = np.where(norm > 0.0, v / np.where(norm > 0.0, norm, 1.0), 0.0)
+    return a * b / np.sqrt((b * u) ** 2 + (a * v) ** 2)
 
 
 def _round(shapes: Sequence[Shape]) -> bool:
@@ -243,13 +273,21 @@ class SonarTracker:
         if tracks and len(detections):
             predicted = np.array([tr.predict(t_s, self.max_obstacle_speed_mps)
                                   for tr in tracks])
-            sizes = np.array([tr.a_m for tr in tracks])
-            det_sizes = np.array([d.shape.a_m for d in detections])
+            # each ellipse's radius along the line between the centres: a long body reaches
+            # its semi-major axis only along it (with the semi-major axis for every bearing,
+            # a cut-only track 67 x 14 m took a rock 82 m across its short axis, and the
+            # union of the two grew to 209 m; scan Monte Carlo seed 64)
+            off = det_xy[None, :, :] - predicted[:, None, :]
+            sizes = radius_along(np.array([[tr.a_m, tr.b_m, tr.yaw_rad] for tr in tracks]),
+                                 off)
+            det_sizes = radius_along(np.array([[d.shape.a_m, d.shape.b_m, d.shape.yaw_rad]
+                                               for d in detections]),
+                                     np.swapaxes(off, 0, 1)).T
             unseen = np.array([min(MAX_GATE_TIME_S, max(0.0, t_s - tr.last_hit_s))
                                for tr in tracks])
             speed = np.array([MANOEUVRE_MPS if len(tr.history) >= 2
                               else self.max_obstacle_speed_mps for tr in tracks])
-            gates = (GATE_M + np.maximum(sizes[:, None], det_sizes[None, :])
+            gates = (GATE_M + np.maximum(sizes, det_sizes)
                      + (speed * np.maximum(unseen, 0.5))[:, None])
             penalties = np.array([0.0 if tr.confirmed else TENTATIVE_PENALTY_M
                                   for tr in tracks])
@@ -293,21 +331,21 @@ class SonarTracker:
     def _hit(self, track: Track, det: Detection) -> None:
         s = det.shape
         round_body = _round(track.shapes)
-        if s.kind != 'circle' and (round_body or det.cut):
-            # a round body's failed circle fit, or a view cut by the fan's edge or the range
-            # limit (its centre slides along a long body as the vehicle passes): a hit, but not
-            # a position -- except for a track seen in cut views only, which is placed at its
+        partial = bool(track.shapes) and \
+            s.a_m < PARTIAL_VIEW_RATIO * max(sh.b_m for sh in track.shapes)
+        if partial or (s.kind != 'circle' and (round_body or det.cut)):
+            # a round body's failed circle fit, a view cut by the fan's edge or the range
+            # limit (its centre slides along a long body as the vehicle passes), or a view
+            # far smaller than the body (a patch seen from close by): a hit, but not a position -- except for a track seen in cut views only, which is placed at its
             # latest one (no velocity from them)
             if not track.placed:
-                track.history.clear()
-                track.history.append((det.t_s, s.x_m, s.y_m))
+                track.restart(det.t_s, s.x_m, s.y_m)
         elif not track.placed:
             # the first position of a track created from a cut view: that view's centre was
             # kept only to predict it, and is no position for the velocity (scan Monte Carlo
             # seed 280: a rock first seen cut 17 m off its centre got 1.5 m/s, and its zone
             # was stretched 90 m toward the vehicle)
-            track.history.clear()
-            track.history.append((det.t_s, s.x_m, s.y_m))
+            track.restart(det.t_s, s.x_m, s.y_m)
             track.placed = True
         elif det.t_s <= track.history[-1][0] + 1e-6:      # same time: replace
             track.history[-1] = (track.history[-1][0], s.x_m, s.y_m)
@@ -338,12 +376,11 @@ class SonarTracker:
                                          min_span_s=self.min_velocity_span_s)
         if raw > self.max_obstacle_speed_mps:
             self.counters['velocity_jump'] += 1
-            track.history.clear()
-            track.history.append((det.t_s, s.x_m, s.y_m))
+            track.restart(det.t_s, s.x_m, s.y_m)
             vx = vy = 0.0
             x, y = s.x_m, s.y_m
         track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
-        if not det.trusted:
+        if not det.trusted and not track.shapes:      # read only while there are no others
             track.cut_shapes.append(s)
         shapes = list(track.shapes) or [sh._replace(a_m=CUT_ONLY_GROWTH * sh.a_m,
                                                     b_m=CUT_ONLY_GROWTH * sh.b_m)
