@@ -356,14 +356,16 @@ def test_the_extent_contains_the_returns_of_every_hit():
     assert tracker.reports()[0].a_m == pytest.approx(10.0, abs=0.05)
 
 
-def test_a_body_seen_in_cut_views_only_is_confirmed_where_it_was_last_seen():
+def test_a_body_seen_in_cut_views_only_is_confirmed_and_held_still():
     # Scan Monte Carlo seed 187: a 27 x 17 m mover closing in from the side was seen for 24 s
     # only in views cut by the fan's edge; a track needed an uncut shape to be confirmed, so
     # the guidance got it when the vehicle was already inside its zone (-2.3 m). M of N
-    # confirms it; it is placed at its latest view, with the largest of its recent cut shapes.
+    # confirms it, with the median of its recent cut shapes (seed 775: a view cut by a shadow
+    # was 72 m for a 32 m rock; the largest, grown, gave a 108 m track whose zone swallowed
+    # the vehicle).
     from deepc_avoidance.perception.tracks import CUT_ONLY_GROWTH
     tracker = SonarTracker(confirm_hits=3, confirm_window=5)
-    sizes = (20.0, 25.0, 22.0, 21.0)
+    sizes = (20.0, 25.0, 72.0, 22.0, 21.0)
     for k, a in enumerate(sizes):
         t = 0.5 * k
         view = Detection(Shape(80.0 - 0.3 * t, -190.0 - 0.6 * t, a, 0.6 * a, 0.4, 'ellipse', 40),
@@ -371,9 +373,18 @@ def test_a_body_seen_in_cut_views_only_is_confirmed_where_it_was_last_seen():
         tracker.update([view], EVERYWHERE, t)
         assert bool(tracker.reports()) == (k >= 2)                 # 3 of 5
     (report,) = tracker.reports()
-    assert (report.x_m, report.y_m) == (pytest.approx(80.0 - 0.45), pytest.approx(-190.0 - 0.9))
-    assert report.a_m == pytest.approx(25.0 * CUT_ONLY_GROWTH)       # the largest recent one,
-    #                                                                  grown for the cut part
+    # with the median shape, grown for the cut part; it has no velocity, so it stays where it
+    # was placed while the median of its views' centres is within GATE_M of it (seed 345:
+    # placed at each latest view, a static rock's track jumped with the cut, and the
+    # guidance's fit of the published positions gave it 2.5 m/s)
+    assert (report.x_m, report.y_m) == (pytest.approx(80.0), pytest.approx(-190.0))
+    assert report.a_m == pytest.approx(22.0 * CUT_ONLY_GROWTH)
+    for k in range(5, 10):                      # it did move: 10 m on, the median follows
+        t = 0.5 * k
+        view = Detection(Shape(70.0, -190.0, 22.0, 13.2, 0.4, 'ellipse', 40), t, cut=True)
+        tracker.update([view], EVERYWHERE, t)
+    (report,) = tracker.reports()
+    assert (report.x_m, report.y_m) == (pytest.approx(70.0), pytest.approx(-190.0))
     assert (report.vx_mps, report.vy_mps) == (0.0, 0.0)              # no velocity from them
 
 
@@ -414,3 +425,45 @@ def test_the_gate_of_a_long_track_reaches_its_semi_major_axis_only_along_it():
         other = det(offset[0], offset[1], 0.5, r=8.0)
         tracker.update([other], EVERYWHERE, 0.5)
         assert len(tracker.tracks) == (1 if same else 2)
+
+
+def test_one_view_far_larger_than_all_others_is_not_the_extent():
+    # Scan Monte Carlo seed 753: one view of a 21 x 6 m rock was 104 x 22 m, the other seven
+    # 16-27 x 10 m; as the largest of the window it stayed the extent, and its zone swallowed
+    # the vehicle. A lone outlier is passed over; a second view that large is taken.
+    def view(t, a, b):
+        return Detection(Shape(0.0, 50.0, a, b, 0.3, 'ellipse', 30), t)
+
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    for k, (a, b) in enumerate([(16.0, 10.0), (22.0, 10.0), (24.0, 10.0), (104.0, 22.0),
+                                (20.0, 10.0)]):
+        tracker.update([view(0.5 * k, a, b)], EVERYWHERE, 0.5 * k)
+    (report,) = tracker.reports()
+    assert (report.a_m, report.b_m) == (pytest.approx(24.0), pytest.approx(10.0))
+    tracker.update([view(2.5, 100.0, 21.0)], EVERYWHERE, 2.5)        # more of it seen again
+    assert tracker.reports()[0].a_m == pytest.approx(104.0)
+
+
+def test_hits_that_give_no_position_never_make_a_track_faster():
+    # Scan Monte Carlo seed 345: a rock's centres of t = 1.5-6 s, jittering by 9 m, then 14 s
+    # of views cut by a shadow (no position); as the history aged out, the fit of its last
+    # few positions gave it 2.6 m/s, and the report moved it 35 m on. Such hits may let a
+    # velocity age out, never make one faster.
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    xs = [90.1, 96.9, 93.1, 101.6, 90.7, 108.9, 102.5, 90.4, 97.4, 92.5]
+    for k, x in enumerate(xs):
+        t = 1.5 + 0.5 * k
+        tracker.update([Detection(Shape(x, -11.5, 40.0, 15.0, 2.76, 'ellipse', 20), t)],
+                       EVERYWHERE, t)
+    slow = math.hypot(tracker.reports()[0].vx_mps, tracker.reports()[0].vy_mps)
+    assert slow < 0.3
+    for k in range(1, 40):                     # 19.5 s of cut views, the history ageing
+        t = 6.0 + 0.5 * k
+        cut = Detection(Shape(94.0, -16.0, 25.0, 9.0, 2.9, 'ellipse', 20), t, cut=True)
+        tracker.update([cut], EVERYWHERE, t)
+        # one track: a history aged down to two old positions is not a young track's, whose
+        # difference predicts it (seed 345: predicted 34 m off, the views went to a new track)
+        assert len(tracker.tracks) == 1
+        (report,) = tracker.reports()
+        assert math.hypot(report.vx_mps, report.vy_mps) <= slow + 1e-12   # without: 4.3 m/s
+        assert abs(report.x_m - 96.0) < 10.0

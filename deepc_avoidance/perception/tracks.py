@@ -36,10 +36,11 @@ Tracks of sonar clusters: association, M-of-N confirmation, velocity, memory (no
   ellipse of a cluster cut by the range limit or the edge of the fan is not used (it may miss
   the cut-off part) while the track has one that is not cut. A track seen in cut views only
   (a large body close beside the vehicle, at the edge of the fan) is confirmed by M of N like
-  any other, placed at its latest view with the largest of its recent cut shapes grown by
-  ``CUT_ONLY_GROWTH`` (a cut view misses the cut-off part): it was never
-  confirmed before, and scan Monte Carlo seed 187's 27 x 17 m mover, seen cut for 24 s as it
-  closed in from the side, reached the guidance only when the vehicle was inside its zone.
+  any other, held at the median of its recent cut views' centres, with the median (by area)
+  of its recent cut shapes grown by ``CUT_ONLY_GROWTH`` (a cut view misses the cut-off
+  part): it was never confirmed before, and scan Monte Carlo seed 187's 27 x 17 m mover,
+  seen cut for 24 s as it closed in from the side, reached the guidance only when the vehicle
+  was inside its zone.
 * **Memory**: a confirmed track is kept (and re-published) while out of view until it has not
   been hit for ``track_memory`` seconds; it is dropped earlier when ``confirm_window``
   successive covering scans missed it (in view and not there). Ids are stable integers from 1,
@@ -106,6 +107,10 @@ CUT_ONLY_GROWTH = 1.5
 the fan's edge misses the cut-off part (measured on the library's scan scenarios: 8.6-10.6 m
 for a 12 m rock, 7.9 m for an 8 m one; the extent must not be below the body's)."""
 
+OUTLIER_AREA_RATIO = 4.0
+"""A shape of a track's window more than this many times the area of all the others (three or
+more) is an outlier and not the extent (``_largest``)."""
+
 PARTIAL_VIEW_RATIO = 0.5
 """A view whose semi-major axis is below this fraction of the smallest semi-minor axis of the
 track's recent shapes is a patch of the body, not the body: a hit but no position (scan Monte
@@ -151,11 +156,14 @@ class Track:
         Return the position predicted at ``t_s`` [m].
 
         With the track's velocity, or, for a track of two detections (no fitted velocity
-        yet), with their difference (capped at ``max_speed_mps``).
+        yet), with their difference (capped at ``max_speed_mps``) -- a young track's, not a
+        history aged down to two old positions (scan Monte Carlo seed 345: a rock's last two,
+        1 s apart 16 s ago, moved its prediction 34 m off; its views went to a new track,
+        which the guidance took for a second rock moving at 2.5 m/s).
         """
         dt = max(0.0, t_s - self.history[-1][0])
         vx, vy = self.vx_mps, self.vy_mps
-        if len(self.history) == 2:
+        if len(self.history) == 2 and dt <= MAX_GATE_TIME_S:
             (t0, x0, y0), (t1, x1, y1) = self.history
             if t1 - t0 > 1e-6:
                 vx, vy = (x1 - x0) / (t1 - t0), (y1 - y0) / (t1 - t0)
@@ -205,6 +213,43 @@ def cover_factor(points: np.ndarray, track: 'Track', t_s: float) -> float:
     u = (c * d[:, 0] + s * d[:, 1]) / max(track.a_m, 1e-9)
     v = (-s * d[:, 0] + c * d[:, 1]) / max(track.b_m, 1e-9)
     return float(np.sqrt(np.max(u * u + v * v)))
+
+
+def _largest(shapes: Sequence[Shape]) -> Shape:
+    """
+    Return the largest of ``shapes`` by area, unless it is a lone outlier.
+
+    A shape more than ``OUTLIER_AREA_RATIO`` times the area of every other one of three or
+    more is one bad view, not more of the body seen (scan Monte Carlo seed 753: one view of a
+    21 x 6 m rock was 104 x 22 m, the other seven 16-27 x 10 m; as the largest it stayed the
+    extent for the window, and its zone swallowed the vehicle, whose escape led into the next
+    rock). A body that does show more (a long side coming into view) is taken from its second
+    such view on.
+    """
+    ordered = sorted(shapes, key=lambda sh: sh.a_m * sh.b_m)
+    if len(ordered) >= 3 and ordered[-1].a_m * ordered[-1].b_m > \
+            OUTLIER_AREA_RATIO * ordered[-2].a_m * ordered[-2].b_m:
+        return ordered[-2]
+    return ordered[-1]
+
+
+def _cut_only_extent(cut_shapes: Sequence[Shape]) -> List[Shape]:
+    """
+    Return the extent of a track seen in cut views only: the median of them by area, grown.
+
+    (The track is placed at the median of their centres, see ``_hit``.)
+
+    A cut view misses the cut-off part (the library's scan scenarios: 8.6-10.6 m for a 12 m
+    rock), so it is grown by ``CUT_ONLY_GROWTH``. The median, not the largest: the shape of a
+    view cut by a shadow has a centre off the body's and can be far larger than the body (scan
+    Monte Carlo seed 775: views of 28-72 m for a 32 x 19 m rock; the largest, grown, gave a
+    108 m track whose zone swallowed the vehicle, and its escape led into the next rock).
+    """
+    if not cut_shapes:
+        return []
+    ordered = sorted(cut_shapes, key=lambda sh: sh.a_m * sh.b_m)
+    mid = ordered[(len(ordered) - 1) // 2]
+    return [mid._replace(a_m=CUT_ONLY_GROWTH * mid.a_m, b_m=CUT_ONLY_GROWTH * mid.b_m)]
 
 
 def radius_along(axes: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -331,15 +376,30 @@ class SonarTracker:
     def _hit(self, track: Track, det: Detection) -> None:
         s = det.shape
         round_body = _round(track.shapes)
+        positioned = True
+        if not det.trusted and not track.shapes:      # read only while there are no others
+            track.cut_shapes.append(s)
         partial = bool(track.shapes) and \
             s.a_m < PARTIAL_VIEW_RATIO * max(sh.b_m for sh in track.shapes)
         if partial or (s.kind != 'circle' and (round_body or det.cut)):
             # a round body's failed circle fit, a view cut by the fan's edge or the range
             # limit (its centre slides along a long body as the vehicle passes), or a view
-            # far smaller than the body (a patch seen from close by): a hit, but not a position -- except for a track seen in cut views only, which is placed at its
-            # latest one (no velocity from them)
+            # far smaller than the body (a patch seen from close by): a hit, but not a
+            # position -- except for a track seen in cut views only, which is placed by them
+            # (no velocity from them)
+            positioned = False
             if not track.placed:
-                track.restart(det.t_s, s.x_m, s.y_m)
+                # at the median of its recent cut views' centres, and moved only when that
+                # is more than GATE_M off: it has no velocity, and the guidance estimates one
+                # from the published positions (scan Monte Carlo seed 345: placed at each
+                # latest view, a static rock's track jumped 4-7 m a scan; smoothed by the
+                # median, it still stepped 1.2 m a scan, and the guidance's fit of three such
+                # positions, 2.5 m/s, stretched its zone 60 m onto the vehicle)
+                x = float(np.median([sh.x_m for sh in track.cut_shapes]))
+                y = float(np.median([sh.y_m for sh in track.cut_shapes]))
+                if math.hypot(x - track.x_m, y - track.y_m) <= GATE_M:
+                    x, y = track.x_m, track.y_m
+                track.restart(det.t_s, x, y)
         elif not track.placed:
             # the first position of a track created from a cut view: that view's centre was
             # kept only to predict it, and is no position for the velocity (scan Monte Carlo
@@ -379,19 +439,22 @@ class SonarTracker:
             track.restart(det.t_s, s.x_m, s.y_m)
             vx = vy = 0.0
             x, y = s.x_m, s.y_m
-        track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
-        if not det.trusted and not track.shapes:      # read only while there are no others
-            track.cut_shapes.append(s)
-        shapes = list(track.shapes) or [sh._replace(a_m=CUT_ONLY_GROWTH * sh.a_m,
-                                                    b_m=CUT_ONLY_GROWTH * sh.b_m)
-                                        for sh in track.cut_shapes] or [s]
+        if positioned or not track.placed or \
+                math.hypot(vx, vy) <= math.hypot(track.vx_mps, track.vy_mps):
+            # A hit that gives no position adds nothing to the fit but the ageing of the
+            # history: it may let a velocity age out, never make one faster (scan Monte Carlo
+            # seed 345: a rock's positions of t = 1.5-6 s, jittering by 9 m, aged out one by
+            # one under 14 s of cut views; the fit of the last few gave it 2.6 m/s, the report
+            # moved it 35 m on, and the union of its moved returns grew to 109 m)
+            track.x_m, track.y_m, track.vx_mps, track.vy_mps = x, y, vx, vy
+        shapes = list(track.shapes) or _cut_only_extent(track.cut_shapes) or [s]
         if det.points is not None and det.origin is not None:
             track.cloud.append((det.t_s, det.points, det.origin))
         if _round(shapes):                          # a circle most of the time: a round body
             shapes = [sh for sh in shapes if sh.kind == 'circle']
-            biggest = max(shapes, key=lambda sh: sh.a_m * sh.b_m)
+            biggest = _largest(shapes)
         else:
-            biggest = max(shapes, key=lambda sh: sh.a_m * sh.b_m)
+            biggest = _largest(shapes)
             track.hits += 1
             if len(track.cloud) >= 2 and track.shapes and track.hits % UNION_EVERY == 0:
                 self._union_due.append(track)      # see _accumulated_shapes
