@@ -78,11 +78,12 @@ def test_a_common_zone_whose_boundary_jitters_over_the_vehicle_stays_closed():
     assert row['min_clearance'] > scenario.vehicle.length
 
 
-@pytest.mark.parametrize('seed', (280, 691, 78, 165, 186, 187))
+@pytest.mark.parametrize('seed', (280, 691, 78, 165, 186, 187, 64, 182, 191, 775, 646, 753, 345))
 def test_scan_seed_whose_collision_came_from_the_perception_is_flown_clear(seed):
     # benchmark --random 1000 --sensor scan at 9ae8505 (seeds 280 and 691 were strict xfails
-    # there) and in the scan Monte Carlo 0-199 while the fixes of session 20 went in; each
-    # traced tick by tick to the tracks (docs/METHOD.md, "What the raw sonar got wrong"):
+    # there), 5f1645c and ceabe24, and the scan Monte Carlo 0-199 while the fixes of sessions
+    # 20 and 21 went in; each traced tick by tick to the tracks (docs/METHOD.md, "What the raw
+    # sonar got wrong"). Session 20:
     # 691: a rock's edge and the rock 25 m behind it joined by a grazing link, the pair's
     #   60-160 m ellipse every other scan (perception.clusters, JUMP_STEP_RATIO): -2.75 m;
     # 280: a track created from a cut view took 1.5 m/s from its centre (tracks, placed): 2.0 m;
@@ -93,8 +94,19 @@ def test_scan_seed_whose_collision_came_from_the_perception_is_flown_clear(seed)
     #   the common zone of it and its neighbour covers the goal, so the vehicle loiters beside
     #   it (reached on 9ae8505, through the part of the rock the circle left out);
     # 186, 187: movers seen in cut views only were never confirmed: -3.3 m, -2.3 m.
+    # Session 21:
+    # 64, 182: the vehicle beside a 19 m rock saw a patch of it, a 0.7 m circle, and the
+    #   track's centre jumped 18 m onto the vehicle (PARTIAL_VIEW_RATIO): -7.4 m, 1.0 m;
+    # 191 (and 64): the gate took a long track's semi-major axis for every bearing, and a
+    #   67 x 14 m track took a rock 82 m off across its short axis (radius_along): 1.5 m;
+    # 775, 646: a cut-only track took its largest cut view, 72 m for a 32 m rock: -16 m;
+    # 753: one 104 m view of a 21 m rock stayed the extent for the window (_largest): -12 m;
+    # 345: a rock's aged history gave it 2.6 m/s under cut views, its prediction went 34 m
+    #   off and a ghost cut-only track jumped with each view; the guidance's fit of those
+    #   jumps stretched its zone 60 m onto the vehicle: 1.7 m, then -4.8 m.
     scenario = generate_scenario(seed)
     row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
     assert row['reached'] == (seed != 165)
     assert not row['collision']
     assert row['min_clearance'] > scenario.vehicle.length / 2.0
+

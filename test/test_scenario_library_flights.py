@@ -40,7 +40,6 @@ PLATFORM_DEPENDENT = {('scan_mc_38', 'geometric'), ('scan_mc_38', 'geometric_200
 DIPOLE_BASELINE = 'finding: the dipole baseline (paper §2.1) collides here'
 APF_BASELINE = 'finding: the artificial-potential-field baseline collides here'
 KNOWN_MISSES = {
-    ('scan_trap_u140', 'geometric_2005'): PERCEPTION_DEFECT,
     ('scan_trap_u140', 'dipole'): PERCEPTION_DEFECT,
     ('scan_trap_u140', 'apf'): PERCEPTION_DEFECT + ' (apf since session 20: -2.0 m; a wall '
                                                    'track at a median 1.06 m/s)',

@@ -1,9 +1,10 @@
 name: scan_trap_u140
 description: >-
   trap_u140 seen by the raw-scan sonar through the sonar_obstacles core. KNOWN DEFECT: the
-  long walls get spurious speeds from the perception; geometric_2005 and dipole leave through
-  a corner seam, geometric turns back by the mouth (since the tracks are stamped with their
-  latest hit and the walls of every opened group are kept). A dead end: a U of three walls (6 m thick, 140 m deep, 140 m back wall) opening toward the vehicle, the goal beyond its closed end, 3 m gaps at the far corners. The vehicle must turn back out of the mouth and go around.
+  long walls get spurious speeds from the perception; dipole and apf leave through a corner
+  seam, geometric and geometric_2005 turn back by the mouth (geometric since the tracks are
+  stamped with their latest hit and the walls of every opened group are kept,
+  geometric_2005 since session 21's track fixes). A dead end: a U of three walls (6 m thick, 140 m deep, 140 m back wall) opening toward the vehicle, the goal beyond its closed end, 3 m gaps at the far corners. The vehicle must turn back out of the mouth and go around.
 vehicle: {x: 0.0, y: 0.0, yaw: 0.0, length: 5.8, cruise_speed: 2.0, max_turn_rate: 0.1}
 goal: {x: 500.0, y: 0.0}
 obstacles:
