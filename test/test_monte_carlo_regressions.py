@@ -109,4 +109,3 @@ def test_scan_seed_whose_collision_came_from_the_perception_is_flown_clear(seed)
     assert row['reached'] == (seed != 165)
     assert not row['collision']
     assert row['min_clearance'] > scenario.vehicle.length / 2.0
-
