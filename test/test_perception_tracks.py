@@ -467,3 +467,21 @@ def test_hits_that_give_no_position_never_make_a_track_faster():
         (report,) = tracker.reports()
         assert math.hypot(report.vx_mps, report.vy_mps) <= slow + 1e-12   # without: 4.3 m/s
         assert abs(report.x_m - 96.0) < 10.0
+
+
+def test_no_velocity_from_circle_centres_followed_by_ellipse_centres():
+    # Scan Monte Carlo seed 574: a 27 x 20 m rock seen from one side gave circles centred 17 m
+    # from the centres of its later reflected ellipses; when the window turned to ellipses,
+    # the fit through both kinds of centre gave the static rock 2.2 m/s, and the zone stretched
+    # over it led the vehicle's escape into it. The history restarts when the kind changes.
+    tracker = SonarTracker(confirm_hits=3, confirm_window=5)
+    for k in range(8):
+        t = 0.5 * k
+        tracker.update([det(-59.0, 53.0, t, r=34.0)], EVERYWHERE, t)
+    for k in range(8, 30):
+        t = 0.5 * k
+        view = Detection(Shape(-42.0, 42.0, 45.0, 26.0, 1.1, 'ellipse', 30), t)
+        tracker.update([view], EVERYWHERE, t)
+        (report,) = tracker.reports()
+        assert math.hypot(report.vx_mps, report.vy_mps) < 0.05
+    assert (report.x_m, report.y_m) == (pytest.approx(-42.0), pytest.approx(42.0))
