@@ -4,8 +4,9 @@ Measure the raw-sonar perception (issue 17); prints the figures, not a test.
 
     python docs/measure_sonar_perception.py [--seeds N] [--json FILE]
 
-(docs/sonar_perception_figures.json: one run on the shared 2-core machine at load ~0.8, session
-20; the timings vary by a factor ~2 with the load, the CPU ones less than the wall ones.)
+(docs/sonar_perception_figures.json: one run on the shared 2-core machine at load ~0.3, session
+21, tracking 2.32 ms CPU per scan against 2.16-2.18 ms for session 20's code measured beside
+it; the timings vary by a factor ~2 with the load, the CPU ones less than the wall ones.)
 
 1. A static rock (circle, r = 10 m, 8 m beside the track) seen for 10 s from a vehicle at
    2 m/s, the scenario sonar (128 beams, 0.2 m range noise, 2 % lost beams, 2 clutter
