@@ -149,7 +149,6 @@ class Track:
     union: Optional[Shape] = None      # the latest shape of the accumulated returns
     hits: int = 0
     placed: bool = True     # False: history holds only the centre of a cut view (no position)
-    round_positions: Optional[bool] = None   # the history's positions are circle centres
     cut_shapes: Deque[Shape] = field(default_factory=lambda: deque(maxlen=EXTENT_WINDOW))
 
     def predict(self, t_s: float, max_speed_mps: float = math.inf) -> Tuple[float, float]:
@@ -408,25 +407,10 @@ class SonarTracker:
             # was stretched 90 m toward the vehicle)
             track.restart(det.t_s, s.x_m, s.y_m)
             track.placed = True
-        elif track.round_positions is not None and track.round_positions != round_body:
-            # the body's positions change from circle centres to the centres of reflected
-            # ellipses (or back): two estimates of the centre that differ, by 17 m for a
-            # 27 x 20 m rock seen from one side, and no velocity may come from mixing them
-            # (scan Monte Carlo seed 574: 2.2 m/s, and the zone stretched over the rock led
-            # the vehicle's escape into it). The history is moved by the difference between
-            # the new centre and the one predicted, so a mover keeps its velocity (seed 187)
-            px, py = track.predict(det.t_s)
-            ox, oy = s.x_m - px, s.y_m - py
-            shifted = [(t, x + ox, y + oy) for t, x, y in track.history]
-            track.history.clear()
-            track.history.extend(shifted)
-            track.history.append((det.t_s, s.x_m, s.y_m))
         elif det.t_s <= track.history[-1][0] + 1e-6:      # same time: replace
             track.history[-1] = (track.history[-1][0], s.x_m, s.y_m)
         else:
             track.history.append((det.t_s, s.x_m, s.y_m))
-        if positioned and track.placed:
-            track.round_positions = round_body
         # A round body's history is aged against its newest position, not this hit: hits
         # that give no position (views cut by the fan's edge or a shadow, failed circle fits)
         # leave its velocity as it was, and the report moves the track on with it (scan Monte
