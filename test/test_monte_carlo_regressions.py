@@ -95,11 +95,12 @@ def test_scan_seed_whose_collision_came_from_the_perception_is_flown_clear(seed)
     #   it (reached on 9ae8505, through the part of the rock the circle left out);
     # 186, 187: movers seen in cut views only were never confirmed: -3.3 m, -2.3 m.
     # Session 21:
-    # 64, 182: the vehicle beside a 19 m rock saw a patch of it, a 0.7 m circle, and the
-    #   track's centre jumped 18 m onto the vehicle (PARTIAL_VIEW_RATIO): -7.4 m, 1.0 m;
-    # 191 (and 64): the gate took a long track's semi-major axis for every bearing, and a
-    #   67 x 14 m track took a rock 82 m off across its short axis (radius_along): 1.5 m;
-    # 775, 646: a cut-only track took its largest cut view, 72 m for a 32 m rock: -16 m;
+    # 64: the vehicle beside a 19 m rock saw a patch of it, a 0.7 m circle, and the track's
+    #   centre jumped 18 m onto the vehicle (PARTIAL_VIEW_RATIO): -7.4 m;
+    # 64: the gate took a long track's semi-major axis for every bearing, and a 67 x 14 m
+    #   track took a rock 82 m off across its short axis (radius_along);
+    # 182 (1.0 m), 191 (1.5 m): not traced, they collided again without those two rules;
+    # 775 (646 not traced): a cut-only track took its largest cut view, 72 m for a 32 m rock;
     # 753: one 104 m view of a 21 m rock stayed the extent for the window (_largest): -12 m;
     # 345: a rock's aged history gave it 2.6 m/s under cut views, its prediction went 34 m
     #   off and a ghost cut-only track jumped with each view; the guidance's fit of those
