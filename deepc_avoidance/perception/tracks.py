@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 import math
 from typing import Deque, Dict, List, Optional, Sequence, Tuple
 
+from deepc_avoidance.geometry import equations as eq
 from deepc_avoidance.perception.association import (  # noqa: F401 (re-exported)
     associate, Coverage, Detection, FIXED_RADIUS_STEPS, OCCLUSION_MARGIN_M, refine_round_centres)
 from deepc_avoidance.perception.shapes import cluster_shapes, Shape
@@ -103,8 +104,8 @@ UNION_EVERY = 4
 """That shape is recomputed every this many hits (it changes slowly)."""
 
 CUT_ONLY_GROWTH = 1.5
-"""A track seen in cut views only takes the largest of them grown by this factor: a view cut by
-the fan's edge misses the cut-off part (measured on the library's scan scenarios: 8.6-10.6 m
+"""A track seen in cut views only takes the median of them (by area) grown by this factor: a view
+cut by the fan's edge misses the cut-off part (measured on the library's scan scenarios: 8.6-10.6 m
 for a 12 m rock, 7.9 m for an 8 m one; the extent must not be below the body's)."""
 
 OUTLIER_AREA_RATIO = 4.0
@@ -256,18 +257,17 @@ def radius_along(axes: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """
     Return each ellipse's radius along the given directions [m].
 
+    A direction d reaches the boundary at |d| / |d~|, with d~ its image in the ellipse's unit
+    circle space (eqs. 10-12, ``to_display_space`` about the centre).
+
     :param axes: (m, 3) semi-axes a, b [m] and yaw [rad] of m ellipses.
     :param offsets: (m, n, 2) n direction vectors per ellipse (any length; zero gives a).
     :return: (m, n) distance from each centre to its boundary along each direction [m].
     """
     a, b, yaw = (axes[:, k:k + 1] for k in range(3))
-    c, s = np.cos(yaw), np.sin(yaw)
-    u = c * offsets[..., 0] + s * offsets[..., 1]
-    v = -s * offsets[..., 0] + c * offsets[..., 1]
-    norm = np.hypot(u, v)
-    u = np.where(norm > 0.0, u / np.where(norm > 0.0, norm, 1.0), 1.0)
-    v = np.where(norm > 0.0, v / np.where(norm > 0.0, norm, 1.0), 0.0)
-    return a * b / np.sqrt((b * u) ** 2 + (a * v) ** 2)
+    rho = np.linalg.norm(eq.to_display_space(offsets, 0.0, yaw, a, b), axis=-1)
+    length = np.linalg.norm(offsets, axis=-1)
+    return np.where(rho > 0.0, length / np.where(rho > 0.0, rho, 1.0), a)
 
 
 def _round(shapes: Sequence[Shape]) -> bool:
