@@ -151,6 +151,49 @@ def test_scalar_step_path_equals_vectorised_field(obstacles, method, seed):
         assert (gx, gy) == pytest.approx(tuple(vec[k]), abs=1e-9)
 
 
+zone_st = st.tuples(st.floats(-40.0, 40.0), st.floats(-40.0, 40.0), st.floats(12.0, 60.0),
+                    st.floats(0.3, 1.0), st.floats(-math.pi, math.pi))
+
+
+def _outward_normal(za, k, p):
+    """Return the outward normal at p of zone k's ellipse scaled through p (eqs. 10-12)."""
+    xt = eq.to_display_space(p[None, :], za.centre[k], za.theta[k], za.a[k], za.b[k])[0]
+    return eq.unit(eq.rotate(np.array([xt[0] / za.a[k], xt[1] / za.b[k]]), za.theta[k]))
+
+
+@settings(max_examples=40)
+@given(zone_st, zone_st, st.integers(0, 1000))
+def test_inside_overlapping_zones_the_field_never_leads_deeper_into_either(z1, z2, seed):
+    # Two overlapping single zones, as the members of an opened common zone are: G at a point
+    # inside one or both, SLIDE_DEPTH_M deep or more, has no component against the outward
+    # normal of either (it leads out, or slides along the zone it would have entered), at
+    # single points and on grids alike. Without the rule, n's field blended in by eqs.
+    # (15)-(17) points into m, and inside both the two escapes can (scan Monte Carlo seeds 425
+    # and 960). The depth keeps the corner this puts in a gradient line out of reach of the
+    # turn rate's central difference from outside the zones.
+    from deepc_avoidance.guidance.core import FD_STEP_M
+    from deepc_avoidance.guidance.evaluator import SLIDE_DEPTH_M
+    assert SLIDE_DEPTH_M >= FD_STEP_M
+    from deepc_avoidance.types import SafetyZone
+    zones = tuple(SafetyZone(str(k), x, y, a, max(f * a, 6.0), th)
+                  for k, (x, y, a, f, th) in enumerate((z1, z2)))
+    ev = FieldEvaluator(GuidanceParams(method='geometric'), zones)
+    pts = np.random.default_rng(seed).uniform(-100.0, 100.0, size=(400, 2))
+    d = radial_distance(pts, ev.za)
+    pts = pts[np.min(d, axis=1) < 0.0]
+    assume(len(pts) > 0)
+    goal = np.array(GOAL)
+    vec = ev.field(pts, goal)
+    for k, p in enumerate(pts):
+        sides = {i: 1.0 if eq.cross(eq.unit(goal - ev.za.centre[i]), p - ev.za.centre[i]) >= 0.0
+                 else -1.0 for i in range(2)}
+        gx, gy, _, _, _ = ev.field_point(p[0], p[1], GOAL, lambda i: sides[i])
+        assert (gx, gy) == pytest.approx(tuple(vec[k]), abs=1e-9)
+        for i in range(2):
+            if radial_distance(p[None, :], ev.za)[0, i] < -SLIDE_DEPTH_M:
+                assert float(np.dot((gx, gy), _outward_normal(ev.za, i, p))) >= -1e-9
+
+
 def _escape_from_the_equations(ev, k, p):
     """§2.6 escape at point p inside merged zone k, from the equations in numpy (reference)."""
     za, members = ev.za, ev.members(k)

@@ -112,3 +112,23 @@ def test_scan_seed_whose_collision_came_from_the_perception_is_flown_clear(seed)
     assert row['reached'] == (seed != 165)
     assert not row['collision']
     assert row['min_clearance'] > scenario.vehicle.length / 2.0
+
+
+@pytest.mark.parametrize('seed', (338, 425, 673, 960))
+def test_scan_seed_that_collided_inside_overlapping_zones_is_flown_clear(seed):
+    # benchmark --random 1000 --sensor scan at 2506970 (session 21's tracker): each collided
+    # inside the member zones of an opened common zone (338: 2.4 m, 425: 2.8 m, 673: -2.3 m,
+    # 960: -5.1 m; a collision is a clearance below L/2 = 2.9 m). 425 and 960 were inside two
+    # overlapping members at once, where eqs. (15)-(17) blend the two fields half and half:
+    # in 960 the two radial escapes (eq. 2) nearly cancelled and the rest pointed at the
+    # mover; in 425 the blend led on deeper into the zone of the rock it grazed. 673 was
+    # inside two when its latched turn began and went on deeper into one; 338 is not traced
+    # past a latched turn inside a member. The field now never leads deeper into a zone the
+    # vehicle is inside (guidance.evaluator.not_deeper); without it all four collide again.
+    # 960's zone was also a perception defect: a 24 x 17 m mover seen in cut views only,
+    # tracked without a velocity and 13-15 m behind it (not fixed; flown clear by 4.8 m).
+    scenario = generate_scenario(seed)
+    row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
+    assert row['reached']
+    assert not row['collision']
+    assert row['min_clearance'] > scenario.vehicle.length / 2.0

@@ -45,6 +45,14 @@ PointField = Tuple[float, float, int, int, float]
 ESCAPE_TARGET_M = 1.0e4
 """Distance [m] of the target along an escape that another zone's field is steered toward."""
 
+SLIDE_DEPTH_M = 0.5
+"""``not_deeper`` holds G out of a zone from this deep on [m] (radial distance): the corner it
+puts in a gradient line is then beyond the reach of the reference turn rate's central
+difference (``core.FD_STEP_M`` = 0.5 m along G) from a vehicle outside every zone, and is
+turned inside the zone. Held from the boundary itself, the runs above the design rate outside
+the zones went from 34 to 61 of 200 in the currents suite at 0.5 rad/s (peak 0.264 -> 0.5
+rad/s); from 0.5 m: 37, peak 0.264. From 1.0 m, scan Monte Carlo seed 673 collided again."""
+
 
 def ring_width_m(params: GuidanceParams) -> float:
     """Return the ring width [m]: inside the zone for geometric, outside for the others."""
@@ -113,7 +121,29 @@ class FieldEvaluator:
         d_n = np.maximum(d[rows, nn], 0.0)
         d_mn = np.linalg.norm(za.centre[m] - za.centre[nn], axis=-1)
         alpha = eq.switching_weight(eq.d_line(d_m, d_n, d_mn), p.d_line_max_m)   # eqs. 15-17
-        return eq.blend(alpha, g_m, g_n)
+        g = eq.blend(alpha, g_m, g_n)
+        if p.method == 'geometric':
+            g = self._not_deeper_many(points, g, g_m, m, nn, d)
+        return g
+
+    def _not_deeper_many(self, points: np.ndarray, g: np.ndarray, g_m: np.ndarray,
+                         m: np.ndarray, nn: Optional[np.ndarray], d: np.ndarray) -> np.ndarray:
+        """``not_deeper`` at many points (d: their radial distances to every zone [m])."""
+        rows = np.arange(len(points))
+        inside_m = d[rows, m] < -SLIDE_DEPTH_M
+        inside_n = (np.zeros(len(points), bool) if nn is None
+                    else d[rows, nn] < -SLIDE_DEPTH_M)
+        todo = np.flatnonzero(inside_m | inside_n)
+        if not len(todo):
+            return g
+        g = g.copy()
+        for i in todo:
+            zones = tuple(int(k) for k, inside in ((m[i], inside_m[i]),
+                                                   (-1 if nn is None else nn[i], inside_n[i]))
+                          if inside)
+            g[i] = self.not_deeper(float(points[i, 0]), float(points[i, 1]), float(g[i, 0]),
+                                   float(g[i, 1]), float(g_m[i, 0]), float(g_m[i, 1]), zones)
+        return g
 
     def merged_escape(self, points: np.ndarray, m: np.ndarray, d_m: np.ndarray
                       ) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]:
@@ -166,11 +196,7 @@ class FieldEvaluator:
         in numpy (``_unit`` is ``eq.unit``; the tests compare the bits); the distances to the
         members stay one array call.
         """
-        cx, cy, a, b, c, s = self.za.rows[k]
-        tx, ty = px - cx, py - cy
-        ux, uy = (c * tx + s * ty) / a, (-s * tx + c * ty) / b          # eqs. (10)-(12)
-        vx, vy = ux / a, uy / b
-        normal = _unit(c * vx - s * vy, s * vx + c * vy)
+        normal = _outward_normal(self.za.rows[k], px, py)
         members = self.members(k)
         dm = radial_distance(np.array([[px, py]]), members)[0]
         j = int(np.argmin(dm))
@@ -267,9 +293,54 @@ class FieldEvaluator:
         alpha = min(max(0.5 * (1.0 + dl / dlm), 0.0), 1.0) if dlm > 0 else float(dl >= 0.0)
         wx, wy = alpha * ax + (1.0 - alpha) * bx, alpha * ay + (1.0 - alpha) * by   # eq. (16)
         n = math.hypot(wx, wy)
-        if n > 1e-9:
-            return wx / n, wy / n, sector, m, d_m
-        return ax, ay, sector, m, d_m
+        gx, gy = (wx / n, wy / n) if n > 1e-9 else (ax, ay)
+        if p.method == 'geometric' and min(d_m, d_n) < -SLIDE_DEPTH_M:
+            gx, gy = self.not_deeper(px, py, gx, gy, ax, ay,
+                                     tuple(k for k, dk in ((m, d_m), (nn, d_n))
+                                           if dk < -SLIDE_DEPTH_M))
+        return gx, gy, sector, m, d_m
+
+    def not_deeper(self, px: float, py: float, gx: float, gy: float, ax: float, ay: float,
+                   zones: Tuple[int, ...]) -> Tuple[float, float]:
+        """Keep G (gx, gy) from leading deeper into the ``zones`` (each SLIDE_DEPTH_M deep).
+
+        Zone n's field, blended in by eqs. (15)-(17), can point into m where the two overlap:
+        the members of an opened common zone (§2.6 merges overlapping zones; opening one
+        splits them again), which the paper's switching never meets; and inside both, the two
+        radial escapes (eq. 2) can point into each other and nearly cancel. G is replaced by
+        the direction nearest to it that leads deeper into none of them: not against the
+        outward normal of any (the normal of its ellipse scaled through the point, eqs.
+        10-12), so it slides along the one it would have entered. With one zone that is G
+        without its inward component; m's own field (``ax, ay``: outward, or along the
+        boundary in the inner ring) never leads into m. Where no such direction exists
+        (normals exactly opposite) m's own field is used. Scan Monte Carlo seeds 425 and 960:
+        inside two overlapping member zones the blend led 2.8 m from a rock and 5.1 m into a
+        mover. The price is a corner in the gradient line, ``SLIDE_DEPTH_M`` inside the zone,
+        where the blend pointed into it.
+        """
+        normals = [_outward_normal(self.za.rows[k], px, py) for k in zones]
+        if all(gx * nx + gy * ny >= 0.0 for nx, ny in normals):
+            return gx, gy
+        best, best_dot = (ax, ay), -math.inf
+        for nx, ny in normals:
+            for tx, ty in ((-ny, nx), (ny, -nx)):        # along that zone's ellipse
+                if (tx * gx + ty * gy > best_dot
+                        and all(tx * mx + ty * my >= -1e-12 for mx, my in normals)):
+                    best, best_dot = (tx, ty), tx * gx + ty * gy
+        return best
+
+
+def _outward_normal(row: Tuple[float, ...], px: float, py: float) -> Tuple[float, float]:
+    """Return the outward unit normal at (px, py) of a zone's ellipse scaled through it.
+
+    ``row`` is a ``ZoneArrays`` row (cx, cy, a, b, cos, sin); eqs. (10)-(12) take the point to
+    the unit-circle space, where the normal is the point itself, and back with 1/a, 1/b.
+    """
+    cx, cy, a, b, c, s = row
+    tx, ty = px - cx, py - cy
+    ux, uy = (c * tx + s * ty) / a, (-s * tx + c * ty) / b          # eqs. (10)-(12)
+    vx, vy = ux / a, uy / b
+    return _unit(c * vx - s * vy, s * vx + c * vy)
 
 
 def _norm(x: float, y: float) -> float:
