@@ -3,7 +3,7 @@
 import math
 
 from deepc_avoidance.geometry import equations as eq
-from deepc_avoidance.geometry.ellipse_fit import Ellipse, min_enclosing_ellipse
+from deepc_avoidance.geometry.ellipse_fit import convex_hull, Ellipse, min_enclosing_ellipse
 from deepc_avoidance.geometry.zones import (deform, enlarge, overlap_groups, shape_flyable,
                                             zone_polygon, ZoneBuilder, zones_overlap)
 from deepc_avoidance.types import GuidanceParams, Obstacle, SafetyZone
@@ -206,6 +206,24 @@ def test_min_enclosing_ellipse_analytic_cases():
     assert (ell.a, ell.b) == pytest.approx((1 / math.cos(math.pi / 16),) * 2, rel=1e-4)
     with pytest.raises(ValueError):
         min_enclosing_ellipse(np.array([[0.0, math.nan]]))
+
+
+@settings(max_examples=60)
+@given(st.integers(3, 120), st.integers(0, 10_000), st.booleans())
+def test_convex_hull_is_scipy_qhull_s_counter_clockwise(n, seed, on_grid):
+    from scipy.spatial import ConvexHull
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(n, 2)) * [40.0, 7.0] + [300.0, -120.0]
+    if on_grid:                              # duplicates and collinear points
+        pts = np.round(pts / 10.0) * 10.0
+    hull = convex_hull(pts)
+    try:
+        qhull = ConvexHull(pts)
+    except Exception:                        # noqa: B902 (qhull refuses flat sets)
+        return
+    assert sorted(map(tuple, hull)) == sorted(map(tuple, pts[qhull.vertices]))
+    edges = np.roll(hull, -1, axis=0) - hull
+    assert np.all(eq.cross(edges, np.roll(edges, -1, axis=0)) > 0.0)   # strictly convex, ccw
 
 
 @settings(max_examples=40)

@@ -133,7 +133,7 @@ def test_gradient_is_a_finite_unit_vector_everywhere(obstacles, method, seed):
 
 
 @settings(max_examples=25)
-@given(st.lists(obstacle_st, min_size=1, max_size=4), st.sampled_from(METHODS),
+@given(st.lists(obstacle_st, min_size=1, max_size=4), st.sampled_from(METHODS + ('apf',)),
        st.integers(0, 1000))
 def test_scalar_step_path_equals_vectorised_field(obstacles, method, seed):
     g = make(method, obstacles)

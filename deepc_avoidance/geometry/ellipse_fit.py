@@ -50,11 +50,10 @@ class Ellipse:
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
     """Return the convex hull vertices (counter-clockwise) of points (n, 2)."""
-    pts = np.unique(np.asarray(points, float), axis=0)
+    # Python floats: the same arithmetic as on numpy scalars, without their per-element cost.
+    pts = sorted(set(map(tuple, np.asarray(points, float).tolist())))   # by x, then y
     if len(pts) <= 2:
-        return pts
-    order = np.lexsort((pts[:, 1], pts[:, 0]))
-    pts = pts[order]
+        return np.array(pts, float).reshape(-1, 2)
 
     def _half(seq):
         hull = []

@@ -33,7 +33,7 @@ repulsion eta (1/d - 1/rho_0) / d^2 along the outward distance gradient, eta = r
 from __future__ import annotations
 
 import math
-from typing import Optional, Tuple
+from typing import Optional, Sequence, Tuple
 
 from deepc_avoidance.geometry import equations as eq
 from deepc_avoidance.geometry.equations import EPS
@@ -155,6 +155,47 @@ def apf_field(points: np.ndarray, goal: np.ndarray, za: ZoneArrays,
     force = attract + np.sum(mag[..., None] * outward, axis=1)
     g = eq.unit(force)
     return np.where(np.linalg.norm(g, axis=-1, keepdims=True) > 0.5, g, attract)
+
+
+def apf_field_point(px: float, py: float, gx: float, gy: float,
+                    rows: Sequence[Tuple[float, ...]], influence_m: float
+                    ) -> Tuple[float, float]:
+    """Evaluate ``apf_field`` at one point with scalar arithmetic (the benchmark's hot path).
+
+    The same operations in the same order as the numpy version, one zone row (cx, cy, a, b,
+    cos theta, sin theta) at a time; zones farther than rho_0 add nothing and are skipped.
+    The test suite checks that both agree.
+    """
+    ax, ay = _unit_np(gx - px, gy - py)
+    if not rows:
+        return ax, ay
+    eta = influence_m ** 3 / 18.0
+    sx = sy = 0.0
+    for cx, cy, a, b, c, s in rows:
+        tx, ty = px - cx, py - cy
+        ux = (c * tx + s * ty) / a                                 # eqs. (10)-(12)
+        uy = (-s * tx + c * ty) / b
+        rho = math.sqrt(ux * ux + uy * uy)
+        r = math.sqrt(tx * tx + ty * ty)
+        d = r * (1.0 - 1.0 / max(rho, 1e-12)) if rho > 1e-12 else -min(a, b)
+        if not d < influence_m:
+            continue
+        dpos = max(d, 1e-3)
+        mag = min(eta * (1.0 / dpos - 1.0 / influence_m) / (dpos * dpos), 1e6)
+        ox, oy = _unit_np(tx, ty)
+        sx += mag * ox
+        sy += mag * oy
+    fx, fy = ax + sx, ay + sy
+    wx, wy = _unit_np(fx, fy)
+    if math.sqrt(wx * wx + wy * wy) > 0.5:
+        return wx, wy
+    return ax, ay
+
+
+def _unit_np(x: float, y: float) -> Tuple[float, float]:
+    """``equations.unit`` for one vector, with numpy's rounding (sqrt(x^2 + y^2), not hypot)."""
+    n = math.sqrt(x * x + y * y)
+    return (x / max(n, EPS), y / max(n, EPS)) if n > EPS else (0.0, 0.0)
 
 
 def zone_field_point(method: str, px: float, py: float, gx: float, gy: float, cx: float,

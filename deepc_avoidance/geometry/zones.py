@@ -139,9 +139,16 @@ def shape_flyable(zone: SafetyZone, rho_min_m: float) -> SafetyZone:
 
 def zone_polygon(zone: SafetyZone, n_vertices: int) -> np.ndarray:
     """Eqs. (18)-(19) mapped by eqs. (13)-(14): polygon vertices circumscribing the zone."""
-    unit_poly = eq.circumscribing_polygon(n_vertices)
-    return eq.point_from_display_space(unit_poly, np.array([zone.cx_m, zone.cy_m]),
+    return eq.point_from_display_space(_unit_polygon(n_vertices), np.array([zone.cx_m, zone.cy_m]),
                                        zone.theta_rad, zone.a_m, zone.b_m)
+
+
+@functools.lru_cache(maxsize=8)
+def _unit_polygon(n_vertices: int) -> np.ndarray:
+    """Return eqs. (18)-(19)'s polygon around the unit circle (read-only; once per n)."""
+    poly = eq.circumscribing_polygon(n_vertices)
+    poly.flags.writeable = False
+    return poly
 
 
 @functools.lru_cache(maxsize=8)

@@ -31,7 +31,8 @@ import math
 from typing import Callable, Dict, Optional, Tuple
 
 from deepc_avoidance.geometry import equations as eq
-from deepc_avoidance.geometry.fields import apf_field, zone_field, zone_field_point
+from deepc_avoidance.geometry.fields import (apf_field, apf_field_point, zone_field,
+                                             zone_field_point)
 from deepc_avoidance.geometry.zones import radial_distance, radial_distance_point, ZoneArrays
 from deepc_avoidance.types import GuidanceParams, SafetyZone
 import numpy as np
@@ -269,9 +270,9 @@ class FieldEvaluator:
             d_m = radial_distance_point(px, py, za.rows[m])
             d_n = radial_distance_point(px, py, za.rows[nn]) if nn >= 0 else math.inf
         if p.method == 'apf':
-            g = apf_field(np.array([[px, py]]), np.array(goal), za, p.apf_influence_m)[0]
+            ax, ay = apf_field_point(px, py, gx, gy, za.rows, p.apf_influence_m)
             sector = zone_field_point('dipole', px, py, gx, gy, *za.rows[m], 1.0, 0.0)[2]
-            return float(g[0]), float(g[1]), sector, m, d_m
+            return ax, ay, sector, m, d_m
         inside_dir, in_member = None, False
         if d_m < 0.0 and za.merged[m]:
             inside_dir, in_member = self.merged_escape_point(px, py, m)
