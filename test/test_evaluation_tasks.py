@@ -36,3 +36,30 @@ def test_run_tasks_keeps_task_order_in_one_or_two_processes():
     assert [r['method'] for r in one] == ['geometric', 'apf']
     assert strip == [{k: v for k, v in r.items() if not k.endswith('_us')} for r in two]
     assert with_turn_rate(FREE, None) is FREE
+
+
+def test_on_a_cluster_each_seed_is_generated_once_for_all_its_methods(monkeypatch):
+    from distributed import Client, LocalCluster
+
+    from deepc_avoidance.evaluation import tasks as tasks_mod
+    calls = []
+    real = tasks_mod._generated.__wrapped__             # the generator, without the cache
+
+    def counted(seed, traps, currents=False):
+        calls.append(seed)
+        return real(seed, traps, currents)
+
+    monkeypatch.setattr(tasks_mod, '_generated', counted)
+    tasks = suite_tasks([FREE, 5, 6], ['geometric', 'geometric_2005', 'dipole'],
+                        max_time_s=2.0)
+    # Worker threads in this process, so the counter sees every generation.
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        rows = [row for row, _ in run_tasks(tasks, client=client)]
+    assert sorted(calls) == [5, 6]
+    assert [(r['scenario'], r['method']) for r in rows] == [
+        (s, m) for s in ('free', 'random_5', 'random_6')
+        for m in ('geometric', 'geometric_2005', 'dipole')]
+    alone = [run_task(t)[1] for t in tasks]              # the same rows without the engine
+    strip = [{k: v for k, v in r.items() if not k.endswith('_us')} for r in rows]
+    assert strip == [{k: v for k, v in r.items() if not k.endswith('_us')} for r in alone]

@@ -162,14 +162,26 @@ def _scenario_of(task: Task) -> Tuple[Scenario, Optional[int]]:
     return task.source, None
 
 
-def run_task(task: Task) -> Tuple[int, Dict[str, Any], Optional[Dict[str, Any]]]:
+def generated_scenario(task: Task) -> Scenario:
+    """Return the generated scenario of a task with a seed (a Dask task of its own)."""
+    return _generated(int(task.source), bool(task.traps), bool(task.currents))
+
+
+def run_task(task: Task, scenario: Optional[Scenario] = None
+             ) -> Tuple[int, Dict[str, Any], Optional[Dict[str, Any]]]:
     """
     Run one task (in a worker process).
+
+    ``scenario``: the task's generated scenario when the engine made it already
+    (``generated_scenario``); None: made here.
 
     Returns:
         (task index, row, trajectory for plots or None).
     """
-    scenario, seed = _scenario_of(task)
+    if scenario is None:
+        scenario, seed = _scenario_of(task)
+    else:
+        seed = int(task.source)
     scenario = with_turn_rate(scenario, task.turn_rate_radps)
     if task.faults:
         scenario = replace(scenario, faults=overlay_faults(scenario.faults, task.faults))
@@ -270,7 +282,20 @@ def _run_distributed(tasks: Sequence[Task], client: Any,
                      arrive: Callable[[Task, Any], None]) -> None:
     """Run the tasks on a Dask distributed cluster, each result to arrive as it completes."""
     from distributed import as_completed
-    futures = client.map(run_task, list(tasks), pure=False)
+    # A seed's scenario is generated once, as a task of its own that the runs of every
+    # method and configuration of that seed depend on (~60 ms each; otherwise each worker
+    # that gets a run of the seed would generate it again).
+    seeded = [t for t in tasks if isinstance(t.source, int)]
+    files = [t for t in tasks if not isinstance(t.source, int)]
+    first: Dict[Tuple[int, bool, bool], Task] = {}
+    for t in seeded:
+        first.setdefault((int(t.source), bool(t.traps), bool(t.currents)), t)
+    made = dict(zip(first, client.map(generated_scenario, list(first.values()), pure=False)))
+    scenarios = [made[(int(t.source), bool(t.traps), bool(t.currents))] for t in seeded]
+    futures = (client.map(run_task, seeded, scenarios, pure=False)
+               + client.map(run_task, files, pure=False))
+    tasks = seeded + files
+    del made, scenarios   # the runs keep the scenarios they need until they finish
     by_key = {f.key: t for f, t in zip(futures, tasks)}
     for future in as_completed(futures):
         task = by_key[future.key]
