@@ -4,8 +4,9 @@ import math
 
 from deepc_avoidance.geometry import equations as eq
 from deepc_avoidance.geometry.ellipse_fit import convex_hull, Ellipse, min_enclosing_ellipse
-from deepc_avoidance.geometry.zones import (deform, enlarge, overlap_groups, shape_flyable,
-                                            zone_polygon, ZoneBuilder, zones_overlap)
+from deepc_avoidance.geometry.zones import (deform, enlarge, MAX_V_REL, overlap_groups,
+                                            shape_flyable, zone_polygon, ZoneBuilder,
+                                            zones_overlap)
 from deepc_avoidance.types import GuidanceParams, Obstacle, SafetyZone
 from hypothesis import given, settings, strategies as st
 import numpy as np
@@ -138,6 +139,30 @@ def test_deformed_ellipse_contains_the_static_zone(a, ratio, yaw, vdir, speed):
     inside = np.linalg.norm(eq.to_display_space(ring, np.array([zd.cx_m, zd.cy_m]),
                                                 zd.theta_rad, zd.a_m, zd.b_m), axis=-1)
     assert np.all(inside <= 1.0 + 1e-9)
+
+
+@given(st.floats(1.0, 30.0), st.floats(0.1, 1.0), angle, angle, st.floats(0.01, 8.0))
+def test_deform_is_eq7_s_stretch_of_the_shape_matrix(a, ratio, yaw, vdir, speed):
+    # deform's closed form against the matrix statement: E' = M E M^T with
+    # M = (1 + v_rel) u u^T + sqrt(1 + v_rel) (I - u u^T), E = R diag(a^2, b^2) R^T.
+    z = enlarge(Obstacle('e', 3.0, -2.0, a, a * ratio, yaw), 5.0)
+    v = np.array([math.cos(vdir), math.sin(vdir)]) * speed
+    zd = deform(z, tuple(v), (0.0, 0.0), 2.0)
+    v_rel = min(speed / 2.0, MAX_V_REL)
+    u = v / speed
+    rot = np.array([[math.cos(z.theta_rad), -math.sin(z.theta_rad)],
+                    [math.sin(z.theta_rad), math.cos(z.theta_rad)]])
+    e = rot @ np.diag([z.a_m ** 2, z.b_m ** 2]) @ rot.T
+    m = (1 + v_rel) * np.outer(u, u) + math.sqrt(1 + v_rel) * (np.eye(2) - np.outer(u, u))
+    centre = np.array([z.cx_m, z.cy_m]) + math.sqrt(u @ e @ u) * v_rel * u      # eq. (9)
+    assert (zd.cx_m, zd.cy_m) == pytest.approx(tuple(centre), abs=1e-9 * z.a_m)
+    rot_d = np.array([[math.cos(zd.theta_rad), -math.sin(zd.theta_rad)],
+                      [math.sin(zd.theta_rad), math.cos(zd.theta_rad)]])
+    e_d = rot_d @ np.diag([zd.a_m ** 2, zd.b_m ** 2]) @ rot_d.T
+    expected = m @ e @ m.T
+    grown = e_d[0, 0] / expected[0, 0]          # the containment growth scales E' uniformly
+    assert grown >= 1.0 - 1e-9
+    assert e_d == pytest.approx(expected * grown, rel=1e-9, abs=1e-9 * zd.a_m ** 2)
 
 
 def test_enlarged_ellipse_keeps_the_safety_margin():
