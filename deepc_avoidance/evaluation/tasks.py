@@ -155,16 +155,21 @@ def _generated(seed: int, traps: bool, currents: bool = False) -> Scenario:
     return scenario_gen.generate_scenario(seed)
 
 
-def _scenario_of(task: Task) -> Tuple[Scenario, Optional[int]]:
-    """Return the scenario of a task (generated for a seed) and its seed (None for files)."""
-    if isinstance(task.source, int):
-        return _generated(task.source, bool(task.traps), bool(task.currents)), task.source
-    return task.source, None
+def _generator_of(task: Task) -> Tuple[int, bool, bool]:
+    """Return what generates a seeded task's scenario: (seed, traps, currents)."""
+    return int(task.source), bool(task.traps), bool(task.currents)
 
 
 def generated_scenario(task: Task) -> Scenario:
     """Return the generated scenario of a task with a seed (a Dask task of its own)."""
-    return _generated(int(task.source), bool(task.traps), bool(task.currents))
+    return _generated(*_generator_of(task))
+
+
+def _scenario_of(task: Task) -> Tuple[Scenario, Optional[int]]:
+    """Return the scenario of a task (generated for a seed) and its seed (None for files)."""
+    if isinstance(task.source, int):
+        return generated_scenario(task), task.source
+    return task.source, None
 
 
 def run_task(task: Task, scenario: Optional[Scenario] = None
@@ -289,9 +294,9 @@ def _run_distributed(tasks: Sequence[Task], client: Any,
     files = [t for t in tasks if not isinstance(t.source, int)]
     first: Dict[Tuple[int, bool, bool], Task] = {}
     for t in seeded:
-        first.setdefault((int(t.source), bool(t.traps), bool(t.currents)), t)
+        first.setdefault(_generator_of(t), t)
     made = dict(zip(first, client.map(generated_scenario, list(first.values()), pure=False)))
-    scenarios = [made[(int(t.source), bool(t.traps), bool(t.currents))] for t in seeded]
+    scenarios = [made[_generator_of(t)] for t in seeded]
     futures = (client.map(run_task, seeded, scenarios, pure=False)
                + client.map(run_task, files, pure=False))
     tasks = seeded + files

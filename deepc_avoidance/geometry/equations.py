@@ -10,6 +10,8 @@ Where the printed equation is wrong or ambiguous the docstring says so and what 
 
 from __future__ import annotations
 
+import math
+from typing import Tuple
 
 import numpy as np
 
@@ -20,6 +22,16 @@ def unit(v: np.ndarray) -> np.ndarray:
     """Normalise vectors (..., 2); zero vectors stay zero."""
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return np.where(n > EPS, v / np.maximum(n, EPS), 0.0)
+
+
+def unit_xy(x: float, y: float) -> Tuple[float, float]:
+    """Normalise one vector (x, y) as ``unit`` does, in float arithmetic.
+
+    With numpy's rounding (sqrt(x^2 + y^2), not ``math.hypot``), so the scalar hot paths give
+    the vectorised results bit for bit; a zero vector stays zero.
+    """
+    n = math.sqrt(x * x + y * y)
+    return (x / n, y / n) if n > EPS else (0.0, 0.0)
 
 
 def perp(v: np.ndarray) -> np.ndarray:

@@ -166,7 +166,7 @@ def apf_field_point(px: float, py: float, gx: float, gy: float,
     cos theta, sin theta) at a time; zones farther than rho_0 add nothing and are skipped.
     The test suite checks that both agree.
     """
-    ax, ay = _unit_np(gx - px, gy - py)
+    ax, ay = eq.unit_xy(gx - px, gy - py)
     if not rows:
         return ax, ay
     eta = influence_m ** 3 / 18.0
@@ -177,25 +177,16 @@ def apf_field_point(px: float, py: float, gx: float, gy: float,
         uy = (-s * tx + c * ty) / b
         rho = math.sqrt(ux * ux + uy * uy)
         r = math.sqrt(tx * tx + ty * ty)
-        d = r * (1.0 - 1.0 / max(rho, 1e-12)) if rho > 1e-12 else -min(a, b)
+        d = r * (1.0 - 1.0 / rho) if rho > 1e-12 else -min(a, b)
         if not d < influence_m:
             continue
         dpos = max(d, 1e-3)
         mag = min(eta * (1.0 / dpos - 1.0 / influence_m) / (dpos * dpos), 1e6)
-        ox, oy = _unit_np(tx, ty)
+        ox, oy = eq.unit_xy(tx, ty)
         sx += mag * ox
         sy += mag * oy
-    fx, fy = ax + sx, ay + sy
-    wx, wy = _unit_np(fx, fy)
-    if math.sqrt(wx * wx + wy * wy) > 0.5:
-        return wx, wy
-    return ax, ay
-
-
-def _unit_np(x: float, y: float) -> Tuple[float, float]:
-    """``equations.unit`` for one vector, with numpy's rounding (sqrt(x^2 + y^2), not hypot)."""
-    n = math.sqrt(x * x + y * y)
-    return (x / max(n, EPS), y / max(n, EPS)) if n > EPS else (0.0, 0.0)
+    wx, wy = eq.unit_xy(ax + sx, ay + sy)
+    return (wx, wy) if (wx or wy) else (ax, ay)      # forces that cancel: the attraction
 
 
 def zone_field_point(method: str, px: float, py: float, gx: float, gy: float, cx: float,

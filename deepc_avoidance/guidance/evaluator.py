@@ -194,7 +194,7 @@ class FieldEvaluator:
         """``merged_escape`` at one point inside merged zone ``k``: (direction, in a member).
 
         In float arithmetic, the same operations in the same order as the paper's equations
-        in numpy (``_unit`` is ``eq.unit``; the tests compare the bits); the distances to the
+        in numpy (``eq.unit_xy`` is ``eq.unit``; the tests compare the bits); the distances to the
         members stay one array call.
         """
         normal = _outward_normal(self.za.rows[k], px, py)
@@ -203,13 +203,13 @@ class FieldEvaluator:
         j = int(np.argmin(dm))
         d_j = float(dm[j])
         mx, my = members.rows[j][0], members.rows[j][1]
-        away = _unit(px - mx, py - my)
+        away = eq.unit_xy(px - mx, py - my)
         w = min(max(1.0 - d_j / max(self.params.inner_ring_m, 1e-6), 0.0), 1.0)
-        direction = _unit(w * away[0] + (1.0 - w) * normal[0],
-                          w * away[1] + (1.0 - w) * normal[1])
-        if _norm(*direction) > 0.5:
+        direction = eq.unit_xy(w * away[0] + (1.0 - w) * normal[0],
+                               w * away[1] + (1.0 - w) * normal[1])
+        if direction[0] or direction[1]:
             return direction, d_j < 0.0
-        return (normal if _norm(*normal) > 0.5 else (1.0, 0.0)), d_j < 0.0
+        return (normal if normal[0] or normal[1] else (1.0, 0.0)), d_j < 0.0
 
     def escape_around(self, px: float, py: float, ax: float, ay: float, d_m: float,
                       nn: int) -> Tuple[float, float]:
@@ -224,7 +224,7 @@ class FieldEvaluator:
         """
         ex, ey = px + ESCAPE_TARGET_M * ax, py + ESCAPE_TARGET_M * ay
         row = self.za.rows[nn]
-        ux, uy = _unit(ex - row[0], ey - row[1])
+        ux, uy = eq.unit_xy(ex - row[0], ey - row[1])
         side = 1.0 if ux * (py - row[1]) - uy * (px - row[0]) >= 0.0 else -1.0
         fx, fy, _ = zone_field_point(self.params.method, px, py, ex, ey, *row, -side,
                                      self._ring_m)
@@ -341,15 +341,4 @@ def _outward_normal(row: Tuple[float, ...], px: float, py: float) -> Tuple[float
     tx, ty = px - cx, py - cy
     ux, uy = (c * tx + s * ty) / a, (-s * tx + c * ty) / b          # eqs. (10)-(12)
     vx, vy = ux / a, uy / b
-    return _unit(c * vx - s * vy, s * vx + c * vy)
-
-
-def _norm(x: float, y: float) -> float:
-    """|(x, y)| as ``np.linalg.norm`` takes it (sqrt of x^2 + y^2, not ``math.hypot``)."""
-    return math.sqrt(x * x + y * y)
-
-
-def _unit(x: float, y: float) -> Tuple[float, float]:
-    """``eq.unit`` of one vector in float arithmetic: zero vectors stay zero."""
-    n = _norm(x, y)
-    return (x / n, y / n) if n > eq.EPS else (0.0, 0.0)
+    return eq.unit_xy(c * vx - s * vy, s * vx + c * vy)
