@@ -132,3 +132,38 @@ def test_scan_seed_that_collided_inside_overlapping_zones_is_flown_clear(seed):
     assert row['reached']
     assert not row['collision']
     assert row['min_clearance'] > scenario.vehicle.length / 2.0
+
+
+# The collisions left in `benchmark --random 1000 --sensor scan` (geometric, 0.1 rad/s) since
+# session 22 (91396f4; unchanged at b54c0d9), flown as the Monte Carlo flies them (sonar noise
+# seed = scenario seed). Strict xfails: known defects of issue 17 (docs/METHOD.md, "What the raw
+# sonar got wrong"), reported, not loosened; the day one flies clear the test says so and the
+# seed moves to the tests above. Measured on the CI host (x86-64-v3, numpy without AVX-512 --
+# the same clearances with NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL"); another CPU's
+# last-bit differences may fly a seed otherwise (cf. the library's scan_mc_38).
+STILL_COLLIDING = {
+    574: 'a 27 x 20 m rock seen from one side gave circles centred 17 m from its later '
+         'reflected ellipses; the velocity fit through both kinds of centre gave the still rock '
+         '2.2 m/s, and the escape from its stretched zone led into it (-18.8 m)',
+    576: 'inside the 142 x 53 m zone of a track over several rocks and a rock\'s zone, the '
+         'direction allowed between the two outward normals (not_deeper) is a narrow wedge, '
+         'and G jumps from one edge of it to the other (-9.0 m)',
+    663: 'inside a 19.5 m rock\'s zone and the 75 x 46 m zone of a track over touching rocks '
+         '(members of an opened common zone): the turn latch compares its two circles\' '
+         'depths in metres, 34 m into the track against 27 m into the rock\'s zone, and takes '
+         'the turn through the rock (-6.2 m)',
+    671: 'a still track\'s union centre jumps; flown clear only with the union-centre hold '
+         'that was not kept (session 21) (-7.7 m)',
+    765: 'inside the zones of a 100 m track of three touching rocks and of a 9 m rock at once: '
+         'the blended escape asks for a turn whose 20 m circle sweeps across the nearer rock, '
+         'and the short way was taken (-4.9 m)',
+}
+
+
+@pytest.mark.parametrize('seed', [pytest.param(s, marks=pytest.mark.xfail(
+    strict=True, reason='KNOWN DEFECT (issue 17): ' + why)) for s, why in STILL_COLLIDING.items()])
+def test_scan_seed_still_colliding_is_a_known_defect(seed):
+    scenario = generate_scenario(seed)
+    row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
+    assert not row['collision'], f"collided, clearance {row['min_clearance']:.2f} m"
+    assert row['min_clearance'] > scenario.vehicle.length / 2.0
