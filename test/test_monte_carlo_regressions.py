@@ -145,14 +145,14 @@ STILL_COLLIDING = {
     574: 'a 27 x 20 m rock seen from one side gave circles centred 17 m from its later '
          'reflected ellipses; the velocity fit through both kinds of centre gave the still rock '
          '2.2 m/s, and the escape from its stretched zone led into it (-18.8 m)',
-    576: 'inside the 142 x 53 m zone of a track over several rocks and a rock\'s zone, the '
+    576: "inside the 142 x 53 m zone of a track over several rocks and a rock's zone, the "
          'direction allowed between the two outward normals (not_deeper) is a narrow wedge, '
          'and G jumps from one edge of it to the other (-9.0 m)',
-    663: 'inside a 19.5 m rock\'s zone and the 75 x 46 m zone of a track over touching rocks '
-         '(members of an opened common zone): the turn latch compares its two circles\' '
-         'depths in metres, 34 m into the track against 27 m into the rock\'s zone, and takes '
+    663: "inside a 19.5 m rock's zone and the 75 x 46 m zone of a track over touching rocks "
+         "(members of an opened common zone): the turn latch compares its two circles' "
+         "depths in metres, 34 m into the track against 27 m into the rock's zone, and takes "
          'the turn through the rock (-6.2 m)',
-    671: 'a still track\'s union centre jumps; flown clear only with the union-centre hold '
+    671: "a still track's union centre jumps; flown clear only with the union-centre hold "
          'that was not kept (session 21) (-7.7 m)',
     765: 'inside the zones of a 100 m track of three touching rocks and of a 9 m rock at once: '
          'the blended escape asks for a turn whose 20 m circle sweeps across the nearer rock, '
