@@ -134,13 +134,30 @@ def test_scan_seed_that_collided_inside_overlapping_zones_is_flown_clear(seed):
     assert row['min_clearance'] > scenario.vehicle.length / 2.0
 
 
+def test_scan_seed_that_went_on_into_a_seam_it_could_not_see_coming_is_flown_clear():
+    # benchmark --random 1000 --sensor scan at 91396f4: seed 663 collided (-6.2 m). A rock
+    # field with a mover beside it opened around the vehicle at t = 33.5 s and going on was
+    # predicted clear (2.1 m); a group with a mover near it was never checked again. Its tracks
+    # grew and closed in (a track over two touching rocks, 75 x 46 m, beside a 19.5 m rock),
+    # and the vehicle went on into the seam of their zones, where no turn was left (the latch
+    # took the turn through the rock). Going on is now predicted again every ROUTE_RECHECK_M
+    # and given up for the exit point when it leads into a member zone and the exit does not
+    # (guidance.opening._exit_now_better; at t = 49 s: going on -13.1 m, the exit 16.1 m).
+    scenario = generate_scenario(663)
+    row = run_offline(scenario, 'geometric', seed=663, sensor='scan').row
+    assert row['reached']
+    assert not row['collision']
+    assert row['min_clearance'] > scenario.vehicle.length
+
+
 # The collisions left in `benchmark --random 1000 --sensor scan` (geometric, 0.1 rad/s) since
-# session 22 (91396f4; unchanged at b54c0d9), flown as the Monte Carlo flies them (sonar noise
-# seed = scenario seed). Strict xfails: known defects of issue 17 (docs/METHOD.md, "What the raw
-# sonar got wrong"), reported, not loosened; the day one flies clear the test says so and the
-# seed moves to the tests above. Measured on the CI host (x86-64-v3, numpy without AVX-512 --
-# the same clearances with NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL"); another CPU's
-# last-bit differences may fly a seed otherwise (cf. the library's scan_mc_38).
+# session 22 (91396f4; 663 is flown clear since, test above), flown as the Monte Carlo flies
+# them (sonar noise seed = scenario seed). Strict xfails: known defects of issue 17
+# (docs/METHOD.md, "What the raw sonar got wrong"), reported, not loosened; the day one flies
+# clear the test says so and the seed moves to the tests above. Measured on the CI host
+# (x86-64-v3, numpy without AVX-512 -- the same clearances with
+# NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL"); another CPU's last-bit differences may fly a
+# seed otherwise (cf. the library's scan_mc_38).
 STILL_COLLIDING = {
     574: 'a 27 x 20 m rock seen from one side gave circles centred 17 m from its later '
          'reflected ellipses; the velocity fit through both kinds of centre gave the still rock '
@@ -148,10 +165,6 @@ STILL_COLLIDING = {
     576: "inside the 142 x 53 m zone of a track over several rocks and a rock's zone, the "
          'direction allowed between the two outward normals (not_deeper) is a narrow wedge, '
          'and G jumps from one edge of it to the other (-9.0 m)',
-    663: "inside a 19.5 m rock's zone and the 75 x 46 m zone of a track over touching rocks "
-         "(members of an opened common zone): the turn latch compares its two circles' "
-         "depths in metres, 34 m into the track against 27 m into the rock's zone, and takes "
-         'the turn through the rock (-6.2 m)',
     671: "a still track's union centre jumps; flown clear only with the union-centre hold "
          'that was not kept (session 21) (-7.7 m)',
     765: 'inside the zones of a 100 m track of three touching rocks and of a 9 m rock at once: '

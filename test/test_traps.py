@@ -186,3 +186,51 @@ def test_a_long_way_turn_is_not_released_into_the_circle_it_avoided():
     empty = ZoneArrays.of([])
     assert latch.course(back, 0.0, 0.0, 0.0, empty, params) == pytest.approx(back)
     assert latch.side is None
+
+
+@pytest.mark.parametrize('via_goal, via_exit, go_on', [
+    (-12.0, 3.0, False),       # going on now leads into a member zone, the exit is clear
+    (-12.0, -1.0, True),       # both lead into one: the way chosen is kept (seed 38)
+    (-2.0, 3.0, True),         # a graze (< half a vehicle length) is not a reason to turn
+])
+def test_going_on_through_a_group_beside_a_mover_is_predicted_again(monkeypatch, via_goal,
+                                                                    via_exit, go_on):
+    # Scan Monte Carlo seed 663: a rock field with a mover beside it opened around the vehicle
+    # at t = 33.5 s; going on was predicted clear (2.1 m) and, the group having a mover, never
+    # checked again. The tracks grew and closed in, and at t = 49 s going on was predicted
+    # 13 m into a member zone and the exit 16 m clear; it went on into the seam of two members
+    # and collided (-6.2 m). Now going on is predicted again every ROUTE_RECHECK_M and given up
+    # for the exit when it leads deeper than ROUTE_DEPTH_FACTOR vehicle lengths into a member
+    # zone and the exit stays clear (flown clear by 18.0 m).
+    from deepc_avoidance.guidance import opening
+    from deepc_avoidance.guidance.evaluator import FieldEvaluator
+    from deepc_avoidance.types import Obstacle, SafetyZone
+    params = GuidanceParams()
+    g = Guidance(params)
+    g.set_world([Obstacle.circle('a', 60.0, 40.0, 5.0),
+                 Obstacle.circle('mover', 60.0, -60.0, 5.0, 0.0, 1.0)], (0.0, 0.0))
+    leaves = g.zones
+    ev = FieldEvaluator(params, leaves)
+    group = SafetyZone('merged:a+b', 50.0, 0.0, 200.0, 100.0, 0.0, ('a', 'b'))
+    merged = [(group, (50.0, 0.0, 200.0, 100.0, 1.0, 0.0))]
+    calls = []
+
+    def scripted(*args, use_exit, horizon_s=None, latch_side=None):
+        calls.append((args[0], use_exit))
+        if len(calls) <= 2:                    # when the group opens: going on is clear
+            return 5.0 if not use_exit else 1.0
+        return via_exit if use_exit else via_goal
+
+    monkeypatch.setattr(opening, 'predict_clearance', scripted)
+    zones = opening.OpenedZones()
+    zones.set_open(frozenset({group.key}))
+    obstacles = list(g._cache.obstacles)
+    step = params.vehicle_length_m
+    for x in (0.0, 0.5 * opening.ROUTE_RECHECK_M):      # opened; then not yet due again
+        zones.decide(x, 0.0, 0.0, (400.0, 0.0), merged, obstacles, leaves, ev.za, ev, params)
+        assert zones._go_on[group.key] is True
+    assert len(calls) == 2
+    zones.decide(opening.ROUTE_RECHECK_M + step, 0.0, 0.0, (400.0, 0.0), merged, obstacles,
+                 leaves, ev.za, ev, params)
+    assert zones._go_on[group.key] is go_on
+    assert [u for _, u in calls[2:]] == ([False, True] if via_goal < -2.9 else [False])

@@ -247,9 +247,13 @@ class OpenedZones:
         inner seams of the cup). The route is kept when the group grows (a new wall comes into
         view); while the vehicle is inside or next to a member, that member's radial escape leads
         and the last waypoint is kept. A group with a mover in it or near it (``ROUTE_CALM_M``)
-        keeps the prediction: the free water is planned on a snapshot of the zones, and where they
-        move it led vehicles back across gaps that movers were closing (Monte Carlo seeds 38, 46,
-        612).
+        has no free-water route: the free water is planned on a snapshot of the zones, and where
+        they move it led vehicles back across gaps that movers were closing (Monte Carlo seeds
+        38, 46, 612). Going on through such a group is predicted again at each check, from where
+        the vehicle is, and given up for the exit point when it now leads into a member zone and
+        the exit does not (``_exit_now_better``): decided once, a way chosen on the zones seen
+        when the group opened was followed into the seam of two member zones that grew and
+        closed in later (scan Monte Carlo seed 663, -6.2 m).
         """
         new = [z for z, _ in merged if z.key in self.open and z.key not in self._go_on]
         args = (px, py, yaw, goal, self.open, merged, obstacles, leaves, leaf_za, ev, params)
@@ -276,7 +280,11 @@ class OpenedZones:
                 continue
             if any(math.hypot(m.cx_m - z.cx_m, m.cy_m - z.cy_m) < z.a_m + m.a_m + ROUTE_CALM_M
                    for m in movers):
-                continue                  # not a static neighbourhood: keep the prediction
+                # not a static neighbourhood: no free-water route, but going on is predicted
+                # again from here, with the zones as they are now (scan Monte Carlo seed 663)
+                if self._go_on[z.key] and z not in new:
+                    self._go_on[z.key] = not _exit_now_better(args, params, latch_side)
+                continue
             go_on = self._go_on[z.key]
             if go_on not in checks:
                 checks[go_on] = predict_clearance(*args, use_exit=not go_on,
@@ -333,6 +341,23 @@ class OpenedZones:
             return self._target or exit_point(row, px, py, params.inner_ring_m), None
         self._target = self._refuge = None
         return None, None
+
+
+def _exit_now_better(args: tuple, params: GuidanceParams,
+                     latch_side: Optional[float]) -> bool:
+    """Tell whether a group being gone through is now better left by its exit point.
+
+    True when going on toward the goal is predicted (``PREDICTION_S``, from where the vehicle
+    is now) to go deeper than ``ROUTE_DEPTH_FACTOR`` vehicle lengths into a member zone and the
+    exit is predicted to stay out of every member zone. Only a clear exit replaces the way
+    chosen: with both predicted into a member zone the prediction is no guide (obstacle-list
+    Monte Carlo seed 38: going on -10.2 m, the exit -6.5 m predicted; taken, the exit collided,
+    0.6 m clearance, where going on flies clear by 10.9 m).
+    """
+    via_goal = predict_clearance(*args, use_exit=False, latch_side=latch_side)
+    if via_goal >= -ROUTE_DEPTH_FACTOR * params.vehicle_length_m:
+        return False
+    return predict_clearance(*args, use_exit=True, latch_side=latch_side) >= 0.0
 
 
 def predict_clearance(px: float, py: float, yaw: float, goal: Tuple[float, float],
