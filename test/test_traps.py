@@ -189,9 +189,10 @@ def test_a_long_way_turn_is_not_released_into_the_circle_it_avoided():
 
 
 @pytest.mark.parametrize('via_goal, via_exit, go_on', [
-    (-12.0, 3.0, False),       # going on now leads into a member zone, the exit is clear
+    (-12.0, 16.0, False),      # going on now leads into a member zone, the exit is clear
     (-12.0, -1.0, True),       # both lead into one: the way chosen is kept (seed 38)
-    (-2.0, 3.0, True),         # a graze (< half a vehicle length) is not a reason to turn
+    (-12.0, 3.5, True),        # an exit within a vehicle length of a zone is no better (590)
+    (-2.0, 16.0, True),        # a graze (< half a vehicle length) is not a reason to turn
 ])
 def test_going_on_through_a_group_beside_a_mover_is_predicted_again(monkeypatch, via_goal,
                                                                     via_exit, go_on):
@@ -201,7 +202,7 @@ def test_going_on_through_a_group_beside_a_mover_is_predicted_again(monkeypatch,
     # 13 m into a member zone and the exit 16 m clear; it went on into the seam of two members
     # and collided (-6.2 m). Now going on is predicted again every ROUTE_RECHECK_M and given up
     # for the exit when it leads deeper than ROUTE_DEPTH_FACTOR vehicle lengths into a member
-    # zone and the exit stays clear (flown clear by 18.0 m).
+    # zone and the exit stays a vehicle length clear (flown clear by 18.0 m).
     from deepc_avoidance.guidance import opening
     from deepc_avoidance.guidance.evaluator import FieldEvaluator
     from deepc_avoidance.types import Obstacle, SafetyZone

@@ -349,15 +349,19 @@ def _exit_now_better(args: tuple, params: GuidanceParams,
 
     True when going on toward the goal is predicted (``PREDICTION_S``, from where the vehicle
     is now) to go deeper than ``ROUTE_DEPTH_FACTOR`` vehicle lengths into a member zone and the
-    exit is predicted to stay out of every member zone. Only a clear exit replaces the way
-    chosen: with both predicted into a member zone the prediction is no guide (obstacle-list
-    Monte Carlo seed 38: going on -10.2 m, the exit -6.5 m predicted; taken, the exit collided,
-    0.6 m clearance, where going on flies clear by 10.9 m).
+    exit is predicted to stay at least a vehicle length out of every member zone. Only a clear
+    exit replaces the way chosen, and the prediction flies an ideal vehicle: with both
+    predicted into a member zone it is no guide (obstacle-list Monte Carlo seed 38: going on
+    -10.2 m, the exit -6.5 m predicted; taken, the exit collided, 0.6 m clearance, where going
+    on flies clear by 10.9 m), and an exit predicted to pass 3.5 m from a member zone was
+    taken while the group was still growing around the vehicle, which then went 50 s inside it
+    and hit a rock (scan Monte Carlo seed 590, -5.3 m; going on flies clear by 13.8 m).
     """
     via_goal = predict_clearance(*args, use_exit=False, latch_side=latch_side)
     if via_goal >= -ROUTE_DEPTH_FACTOR * params.vehicle_length_m:
         return False
-    return predict_clearance(*args, use_exit=True, latch_side=latch_side) >= 0.0
+    return (predict_clearance(*args, use_exit=True, latch_side=latch_side)
+            >= params.vehicle_length_m)
 
 
 def predict_clearance(px: float, py: float, yaw: float, goal: Tuple[float, float],
