@@ -234,4 +234,5 @@ def test_going_on_through_a_group_beside_a_mover_is_predicted_again(monkeypatch,
     zones.decide(opening.ROUTE_RECHECK_M + step, 0.0, 0.0, (400.0, 0.0), merged, obstacles,
                  leaves, ev.za, ev, params)
     assert zones._go_on[group.key] is go_on
-    assert [u for _, u in calls[2:]] == ([False, True] if via_goal < -2.9 else [False])
+    deep = via_goal < -opening.ROUTE_DEPTH_FACTOR * params.vehicle_length_m
+    assert [u for _, u in calls[2:]] == ([False, True] if deep else [False])

@@ -271,6 +271,7 @@ class OpenedZones:
         moving = {o.key for o in obstacles if math.hypot(o.vx_mps, o.vy_mps) > STATIC_MPS}
         movers = [m for m in leaves if m.key in moving]
         checks: Dict[bool, float] = {}
+        exit_better: Optional[bool] = None
         for z in due:
             self._checked_at[z.key] = (px, py)
             members = frozenset(z.members)
@@ -283,7 +284,9 @@ class OpenedZones:
                 # not a static neighbourhood: no free-water route, but going on is predicted
                 # again from here, with the zones as they are now (scan Monte Carlo seed 663)
                 if self._go_on[z.key] and z not in new:
-                    self._go_on[z.key] = not _exit_now_better(args, params, latch_side)
+                    if exit_better is None:   # the same prediction for every group due
+                        exit_better = _exit_now_better(args, params, latch_side)
+                    self._go_on[z.key] = not exit_better
                 continue
             go_on = self._go_on[z.key]
             if go_on not in checks:
