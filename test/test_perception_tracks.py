@@ -229,6 +229,33 @@ def test_a_long_rock_passed_along_its_side_is_one_track_that_covers_it():
     assert np.median(covered) >= 0.99 and np.percentile(covered, 25) >= 0.9
 
 
+@pytest.mark.xfail(strict=True, reason='KNOWN DEFECT (issue 17): the shape of the returns a '
+                   'track accumulated is their moment ellipse scaled to contain them; their '
+                   'smallest enclosing ellipse instead (session 25) flies 574, 576, 671 and '
+                   '765 clear but brings in other collisions (docs/METHOD.md)')
+def test_the_shape_of_all_a_long_rock_showed_is_not_many_times_the_rock():
+    # Scan Monte Carlo seed 245's 25 x 8 m rock, passed 15 m off its centre. The moment ellipse
+    # of the accumulated returns (a dense face and a few returns off it), scaled to contain
+    # them, is 19 times the rock's area at worst, median 7.6 (941 m long in the seed's flight
+    # with session 21's history offset); the smallest ellipse enclosing them and their
+    # reflections (shapes, exact=True): 5.7, median 2.4.
+    from deepc_avoidance.sim.scenario import ObstacleSpec
+    a, b = 25.5, 7.8
+    rock = ObstacleSpec(1, 120.0, 15.0, a, b, 0.638)
+    ratios = []
+
+    def check(t, perception, updates):
+        for track in perception.tracker.tracks.values():
+            if track.union is not None:
+                ratios.append(track.union.a_m * track.union.b_m / (a * b))
+
+    simulate([rock], duration_s=110.0, spec=SonarSpec(),
+             params=PerceptionParams(mount=Mount(2.5, 0.0, 0.0)),
+             pose_at=lambda t: (2.0 * t, 0.0, 0.0), every=check)
+    assert len(ratios) > 100
+    assert np.median(ratios) <= 3.5 and max(ratios) <= 8.0
+
+
 def test_a_round_track_refits_the_centre_at_its_radius():
     # a one-sided noisy arc: the free circle fit wanders along the line of sight, a circle of
     # the track's radius through the same returns much less
