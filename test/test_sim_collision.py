@@ -2,8 +2,8 @@
 
 import math
 
-from deepc_avoidance.sim.collision import closest_point, obstacle_signed_distance, \
-    signed_distance
+from deepc_avoidance.sim.collision import closest_point, closest_point_local, \
+    obstacle_signed_distance, signed_distance
 from deepc_avoidance.types import Obstacle
 import numpy as np
 import pytest
@@ -53,3 +53,15 @@ def test_centre_of_an_ellipse_is_minus_b_and_circle_is_closed_form():
     circle = Obstacle.circle('1', 100.0, 0.0, 12.0)
     assert obstacle_signed_distance(circle, 0.0, 0.0) == pytest.approx(88.0)
     assert obstacle_signed_distance(circle, 100.0, 2.0) == pytest.approx(-10.0)
+
+
+@pytest.mark.parametrize('a, b, px, py', [
+    (24.615, 9.404, 1.4208655631777726e-14, 2.499937481820828e-16),   # Monte Carlo seed 0
+    (12.0, 12.0, 1e-15, 3e-15), (30.0, 10.0, 1e-300, 1e-300), (10.0, 30.0, 2e-16, 1e-16)])
+def test_a_point_at_the_centre_to_rounding_is_minus_b_without_error(a, b, px, py):
+    # The audit of the obstacle velocities compares the obstacle list's centres with the true
+    # bodies: at an ellipse's centre to rounding, Eberly's root rounded to -1 and divided by
+    # zero (random seed 0's exact list: a centre 1.4e-14 m off in the body's frame).
+    qx, qy, inside = closest_point_local(a, b, px, py)
+    assert inside and math.hypot(qx - px, qy - py) == pytest.approx(min(a, b))
+    assert (qx / a) ** 2 + (qy / b) ** 2 == pytest.approx(1.0)

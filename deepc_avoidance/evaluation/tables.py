@@ -95,7 +95,9 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
     zone exceeds the design rate min(DESIGN_TURN_RATE_RADPS, the run's max_turn_rate)); with
     raw scans (``--sensor scan``) ``false_tracks`` (sum over the runs: confirmed tracks never
     near a true obstacle, ``sim.scan_sensor.TrackAudit``) and ``false_tracks_per_hour`` of
-    simulated time (the runs' ``duration``); None without raw scans.
+    simulated time (the runs' ``duration``); None without raw scans; ``still_fast_share``: the
+    mean over the runs of the share of the guidance's samples of bodies at rest given a speed
+    above 0.3 m/s (``sim.metrics.VelocityAudit``), None without such samples.
     """
     groups: Dict[Tuple[str, str], List[Dict[str, Any]]] = {}
     for r in rows:
@@ -118,6 +120,7 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
         scanned = [r for r in mine if r.get('false_tracks') is not None
                    and r.get('duration') is not None]
         scanned_s = sum(r['duration'] for r in scanned)
+        still = [r['still_fast_share'] for r in mine if r.get('still_fast_share') is not None]
         out.append({
             **({'config': config} if by_config else {}),
             'method': m, 'runs': len(mine), 'reached': sum(bool(r['reached']) for r in mine),
@@ -137,6 +140,7 @@ def summarize(rows: Sequence[Dict[str, Any]]) -> List[Dict[str, Any]]:
             'false_tracks': sum(r['false_tracks'] for r in scanned) if scanned else None,
             'false_tracks_per_hour': (3600.0 * sum(r['false_tracks'] for r in scanned)
                                       / scanned_s if scanned and scanned_s > 0.0 else None),
+            'still_fast_share': float(np.mean(still)) if still else None,
         })
     return out
 
@@ -153,7 +157,8 @@ SUMMARY_COLUMNS = (
     ('paired', 'paired', 'd'))
 
 SCAN_SUMMARY_COLUMNS = (
-    ('false_tracks', 'false tracks', 'd'), ('false_tracks_per_hour', 'false tracks / h', '.2f'))
+    ('false_tracks', 'false tracks', 'd'), ('false_tracks_per_hour', 'false tracks / h', '.2f'),
+    ('still_fast_share', 'still v > 0.3', '.3f'))
 """Summary columns of runs with raw scans (``--sensor scan``), shown when there are some."""
 
 

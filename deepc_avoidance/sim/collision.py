@@ -22,6 +22,10 @@ import numpy as np
 
 _MAX_BISECTIONS = 200
 
+CENTRE_EPS = 1e-9
+"""A point closer than this fraction of the semi-minor axis to the centre is at the centre (its
+distance is then exact to that fraction)."""
+
 
 def _get_root(r0: float, z0: float, z1: float, g: float) -> float:
     """Root s of (r0 z0 / (s + r0))^2 + (z1 / (s + 1))^2 - 1 (Eberly's GetRoot, 2-D)."""
@@ -50,6 +54,12 @@ def _closest_first_quadrant(e0: float, e1: float, y0: float, y1: float
     """Closest point on the ellipse (e0 >= e1 > 0, axis-aligned) to (y0, y1) >= 0."""
     if y1 > 0.0:
         if y0 > 0.0:
+            n = math.hypot(y0, y1)
+            if n < CENTRE_EPS * e1:
+                # at the centre to rounding: the root s = -1 + |y|/r of a circle rounds to -1
+                # (a division by zero, or a point off the circle); the radial projection, or
+                # the end of the minor axis (the nearest boundary point of the centre)
+                return (e0 * y0 / n, e0 * y1 / n) if e0 == e1 else (0.0, e1)
             z0 = y0 / e0
             z1 = y1 / e1
             g = z0 * z0 + z1 * z1 - 1.0

@@ -22,6 +22,14 @@ and, from the offline runner (``flyability``, issue 18):
     max_course_step             largest change [rad] of the course setpoint between two ticks
                                 (a zone appearing or changing; what r leaves to the heading
                                 feedback wrap(course - yaw))
+and, from the offline runner (``VelocityAudit``, issue 17), the obstacle velocities the
+guidance used against the true ones, once a simulated second for every obstacle in its memory
+within ``AUDIT_RANGE_M`` of the vehicle whose centre is within ``AUDIT_MATCH_M`` of a true body:
+    still_fast_share            share of the samples of bodies at rest whose speed exceeds
+                                ``AUDIT_STILL_MPS`` (a velocity stretches a zone, eq. 6)
+    still_speed_p95             95th percentile of those speeds [m/s]
+    mover_velocity_error_p50    median |v - v_true| over the samples of moving bodies [m/s]
+    (None without such samples)
 
 ``min_clearance`` is the smallest signed distance between the vehicle's position and any true
 obstacle boundary (negative = inside), ``collision = min_clearance < vehicle_length / 2``.
@@ -34,8 +42,9 @@ from __future__ import annotations
 import math
 from typing import Dict, List, Optional, Sequence, Tuple
 
-from deepc_avoidance.sim.collision import signed_distances
-from deepc_avoidance.sim.scenario import Scenario
+from deepc_avoidance.sim.collision import obstacle_signed_distance, signed_distances
+from deepc_avoidance.sim.scenario import ObstacleSpec, Scenario
+from deepc_avoidance.types import Obstacle
 import numpy as np
 
 NEAR_MISS_M = 5.0
@@ -235,3 +244,71 @@ def trajectory_arrays(samples: List[Tuple[float, float, float]]
         return [], [], []
     t, x, y = zip(*samples)
     return list(t), list(x), list(y)
+
+
+AUDIT_RANGE_M = 150.0
+"""Obstacles of the guidance's memory farther than this from the vehicle are not audited [m]
+(the sonar's range: what the guidance acts on)."""
+
+AUDIT_MATCH_M = 5.0
+"""An obstacle belongs to the true body whose boundary is nearest its centre, when within this
+[m] (a track's centre may lie off a body seen from one side; farther: a false track)."""
+
+AUDIT_STILL_MPS = 0.3
+"""A body at rest given a speed above this counts as made a mover [m/s] (the perception's
+``STILL_MPS``)."""
+
+
+class VelocityAudit:
+    """
+    The obstacle velocities the guidance uses, against the true bodies', once a second.
+
+    The obstacle list has no velocity: the guidance estimates it from the positions of each
+    identity (``tracking.ObstacleTracker``), and a body at rest whose published centre slides
+    (a long rock seen part by part) is given one, which stretches its zone (eq. 6) along it.
+    """
+
+    def __init__(self, period_s: float = 1.0) -> None:
+        """Start with no samples; ``observe`` samples every ``period_s`` [s]."""
+        self.period_s = period_s
+        self.next_s = 0.0
+        self.still_speeds: List[float] = []
+        self.mover_errors: List[float] = []
+
+    def due(self, t_s: float) -> bool:
+        """Tell whether a sample is due at ``t_s`` (and count it as taken)."""
+        if t_s < self.next_s - 1e-9:
+            return False
+        self.next_s = t_s + self.period_s
+        return True
+
+    def observe(self, x_m: float, y_m: float, obstacles: Sequence[Obstacle],
+                truth: Sequence[ObstacleSpec]) -> None:
+        """Sample the obstacles near the vehicle at (x, y) against the true bodies now."""
+        for ob in obstacles:
+            if math.hypot(ob.x_m - x_m, ob.y_m - y_m) > AUDIT_RANGE_M:
+                continue
+            best: Optional[Tuple[float, ObstacleSpec]] = None
+            for spec in truth:
+                if math.hypot(spec.x - ob.x_m, spec.y - ob.y_m) > spec.a + AUDIT_MATCH_M:
+                    continue            # farther than the body's semi-major axis + the match
+                d = obstacle_signed_distance(spec.to_obstacle(), ob.x_m, ob.y_m)
+                if d <= AUDIT_MATCH_M and (best is None or d < best[0]):
+                    best = (d, spec)
+            if best is None:
+                continue
+            spec = best[1]
+            if spec.vx == 0.0 and spec.vy == 0.0:
+                self.still_speeds.append(math.hypot(ob.vx_mps, ob.vy_mps))
+            else:
+                self.mover_errors.append(math.hypot(ob.vx_mps - spec.vx, ob.vy_mps - spec.vy))
+
+    def fields(self) -> Dict[str, Optional[float]]:
+        """Return the audit's figures for the result row, as the module docstring lists."""
+        still = np.array(self.still_speeds)
+        return {
+            'still_fast_share': (float(np.mean(still > AUDIT_STILL_MPS)) if len(still)
+                                 else None),
+            'still_speed_p95': float(np.percentile(still, 95)) if len(still) else None,
+            'mover_velocity_error_p50': (float(np.median(self.mover_errors))
+                                         if self.mover_errors else None)}

@@ -32,7 +32,7 @@ from deepc_avoidance.params import (scenario_session_params, session_params as n
                                     SessionParams)
 from deepc_avoidance.session import GuidanceSession
 from deepc_avoidance.sim.faults import FaultyInputs
-from deepc_avoidance.sim.metrics import flyability
+from deepc_avoidance.sim.metrics import flyability, VelocityAudit
 from deepc_avoidance.sim.scan_sensor import ScanSensor
 from deepc_avoidance.sim.scenario import Scenario
 from deepc_avoidance.sim.sonar import SonarDetection
@@ -168,6 +168,7 @@ class _OfflineLoop:
         self.next_current = 0.0
         self.course = sim.scenario.vehicle.yaw
         self.turn_rate_ff = 0.0
+        self.velocity_audit = VelocityAudit()
 
     def sense(self, t: float, tick_due: bool) -> None:
         """Send odometry, the current when due and the obstacles (sonar or ground truth)."""
@@ -247,6 +248,10 @@ class _OfflineLoop:
                 self.faults.deliver(t)
             if tick_due:
                 self.tick(t)
+                if self.velocity_audit.due(t):
+                    st = sim.vehicle.state
+                    self.velocity_audit.observe(st.x_m, st.y_m, self.session.obstacles,
+                                                sim.world.obstacle_specs_at(t))
             sim.advance(self.course, self.turn_rate_ff)
 
 
@@ -297,8 +302,9 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
     scan = ScanSensor(scenario.sonar, seed=seed) if sensor == 'scan' else None
     faults = (FaultyInputs(scenario.faults, seed, session.push_odom, session.push_markers)
               if scenario.faults.active else None)
-    _OfflineLoop(sim, session, result, rate_hz=rate_hz, ground_truth=ground_truth,
-                 sonar_frame=sonar_frame, scan=scan, faults=faults).run()
+    loop = _OfflineLoop(sim, session, result, rate_hz=rate_hz, ground_truth=ground_truth,
+                        sonar_frame=sonar_frame, scan=scan, faults=faults)
+    loop.run()
     if faults is not None:
         result.fault_counts = dict(faults.counts())
     result.reached = sim.reached
@@ -312,4 +318,6 @@ def run_offline(scenario: Scenario, method: str = 'geometric', *, seed: int = 0,
     result.row.update(scan.track_fields() if scan is not None else
                       dict.fromkeys(('confirmed_tracks', 'false_tracks', 'false_tracks_2m',
                                      'false_tracks_10m')))
+    # the obstacle velocities the guidance used against the true ones (sim.metrics)
+    result.row.update(loop.velocity_audit.fields())
     return result
