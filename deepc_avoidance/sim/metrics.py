@@ -42,8 +42,9 @@ from __future__ import annotations
 import math
 from typing import Dict, List, Optional, Sequence, Tuple
 
-from deepc_avoidance.sim.collision import obstacle_signed_distance, signed_distances
+from deepc_avoidance.sim.collision import signed_distances
 from deepc_avoidance.sim.scenario import ObstacleSpec, Scenario
+from deepc_avoidance.sim.world import nearest_obstacle
 from deepc_avoidance.types import Obstacle
 import numpy as np
 
@@ -288,16 +289,10 @@ class VelocityAudit:
         for ob in obstacles:
             if math.hypot(ob.x_m - x_m, ob.y_m - y_m) > AUDIT_RANGE_M:
                 continue
-            best: Optional[Tuple[float, ObstacleSpec]] = None
-            for spec in truth:
-                if math.hypot(spec.x - ob.x_m, spec.y - ob.y_m) > spec.a + AUDIT_MATCH_M:
-                    continue            # farther than the body's semi-major axis + the match
-                d = obstacle_signed_distance(spec.to_obstacle(), ob.x_m, ob.y_m)
-                if d <= AUDIT_MATCH_M and (best is None or d < best[0]):
-                    best = (d, spec)
-            if best is None:
+            d, i = nearest_obstacle(truth, 0.0, ob.x_m, ob.y_m)     # truth is at now
+            if not d <= AUDIT_MATCH_M:
                 continue
-            spec = best[1]
+            spec = truth[i]
             if spec.vx == 0.0 and spec.vy == 0.0:
                 self.still_speeds.append(math.hypot(ob.vx_mps, ob.vy_mps))
             else:

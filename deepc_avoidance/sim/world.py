@@ -7,11 +7,33 @@ seconds since the scenario's start.
 
 from __future__ import annotations
 
-from typing import List, Tuple
+from typing import List, Sequence, Tuple
 
 from deepc_avoidance.sim.collision import signed_distance
 from deepc_avoidance.sim.scenario import ObstacleSpec, Scenario
 from deepc_avoidance.types import Obstacle
+
+
+def nearest_obstacle(specs: Sequence[ObstacleSpec], t_s: float, x_m: float, y_m: float
+                     ) -> Tuple[float, int]:
+    """
+    Return the smallest signed distance from (x, y) to the boundaries of ``specs`` moved to t_s.
+
+    :return: (distance [m] (negative inside; +inf without obstacles), index of that obstacle in
+        ``specs`` or -1).
+    """
+    best = float('inf')
+    best_i = -1
+    for i, o in enumerate(specs):
+        ox, oy = o.x + o.vx * t_s, o.y + o.vy * t_s
+        # cheap lower bound first: |p - c| - a <= distance
+        dx, dy = x_m - ox, y_m - oy
+        if (dx * dx + dy * dy) ** 0.5 - o.a >= best:
+            continue
+        d = signed_distance(o.a, o.b, ox, oy, o.yaw, x_m, y_m)
+        if d < best:
+            best, best_i = d, i
+    return best, best_i
 
 
 class World:
@@ -46,15 +68,4 @@ class World:
         :return: (distance [m] (negative inside; +inf without obstacles), index of that obstacle
             or -1).
         """
-        best = float('inf')
-        best_i = -1
-        for i, o in enumerate(self._specs):
-            ox, oy = o.x + o.vx * t_s, o.y + o.vy * t_s
-            # cheap lower bound first: |p - c| - a <= distance
-            dx, dy = x_m - ox, y_m - oy
-            if (dx * dx + dy * dy) ** 0.5 - o.a >= best:
-                continue
-            d = signed_distance(o.a, o.b, ox, oy, o.yaw, x_m, y_m)
-            if d < best:
-                best, best_i = d, i
-        return best, best_i
+        return nearest_obstacle(self._specs, t_s, x_m, y_m)
