@@ -269,6 +269,47 @@ def test_min_enclosing_ellipse_against_brute_force_search(n, seed):
     assert best >= ell.area * (1 - 1e-3)
 
 
+def test_khachiyan_on_floats_is_the_numpy_iteration_bit_for_bit():
+    # The float iteration must give the weights of the numpy one exactly (the Monte Carlo rows
+    # may not change), for the lifted points laid out as min_enclosing_ellipse lays them out
+    # (column-major: its BLAS products differ) and row-major, with and without away steps.
+    from deepc_avoidance.geometry.ellipse_fit import (_khachiyan, _khachiyan_numpy,
+                                                      _kumar_yildirim_start)
+    rng = np.random.default_rng(7)
+    away = 0
+    for case in range(300):
+        n = int(rng.integers(3, 40))
+        pts = rng.normal(size=(n, 2)) * [rng.uniform(5, 80), rng.uniform(2, 30)]
+        pts = pts @ np.array([[math.cos(case), -math.sin(case)],
+                              [math.sin(case), math.cos(case)]]) + rng.normal(size=2) * 300
+        hull = convex_hull(pts)
+        if len(hull) < 3:
+            continue
+        q = np.vstack([hull.T, np.ones(len(hull))])
+        u0 = _kumar_yildirim_start(hull)
+        for lifted in (q, np.ascontiguousarray(q)):
+            tol = (1e-2, 1e-6)[case % 2]
+            floats = _khachiyan(lifted, u0.copy(), 2, tol, 2000)
+            reference = _khachiyan_numpy(lifted, u0.copy(), 2, tol, 2000)
+            assert floats.tobytes() == reference.tobytes()
+        away += bool(np.any((u0 > 0.0) & (reference == 0.0)))   # a start point dropped
+    assert away >= 10
+
+
+def test_a_merge_is_remembered_across_builders_and_is_the_same_zone():
+    from deepc_avoidance.geometry.zones import MERGE_MEMO_SIZE
+    params = GuidanceParams(method='geometric_2005')
+    obs = [Obstacle.circle(str(i), 25.0 * i, 3.0 * (-1) ** i, 6.0) for i in range(5)]
+    ZoneBuilder._merge.cache_clear()
+    first = ZoneBuilder().build(obs, (0.0, 0.0), params)
+    assert ZoneBuilder._merge.cache_info().misses == 1
+    second = ZoneBuilder().build(obs, (0.0, 0.0), params)       # another builder: remembered
+    assert ZoneBuilder._merge.cache_info().hits == 1 and second == first
+    ZoneBuilder._merge.cache_clear()
+    assert ZoneBuilder().build(obs, (0.0, 0.0), params) == first    # solved again: equal
+    assert ZoneBuilder._merge.cache_info().maxsize == MERGE_MEMO_SIZE <= 1024   # bounded
+
+
 def test_merging_the_same_group_again_reuses_the_common_zone():
     # Not a timed assertion: an unchanged group is taken from the cache, identical.
     params = GuidanceParams(method='geometric_2005')

@@ -79,6 +79,60 @@ def test_side_switches_counts_a_change_of_passing_side_near_an_obstacle():
     assert path_length([0.0, 3.0], [0.0, 4.0]) == pytest.approx(5.0)
 
 
+def _side_switches_sample_by_sample(scenario, t_s, x_m, y_m, safety_factor=2.0):
+    """Count as first written, one sample after the other (the reference)."""
+    from deepc_avoidance.sim.metrics import SIDE_DEADBAND_M, SIDE_RANGE_ZONE_RADII
+    gx, gy = scenario.goal
+    margin = safety_factor * scenario.vehicle.length
+    total = 0
+    for o in scenario.obstacles:
+        reach = SIDE_RANGE_ZONE_RADII * (o.a + margin)
+        last = 0
+        for t, x, y in zip(t_s, x_m, y_m):
+            ox, oy = o.x + o.vx * t, o.y + o.vy * t
+            if math.hypot(ox - x, oy - y) > reach:
+                last = 0
+                continue
+            dgx, dgy = gx - x, gy - y
+            norm = math.hypot(dgx, dgy)
+            if norm < 1e-9:
+                continue
+            lateral = (dgx * (oy - y) - dgy * (ox - x)) / norm
+            if abs(lateral) < max(SIDE_DEADBAND_M, o.b):
+                continue
+            side = 1 if lateral > 0.0 else -1
+            if last != 0 and side != last:
+                total += 1
+            last = side
+    return total
+
+
+def test_side_switches_skipping_far_samples_counts_as_the_sample_by_sample_loop():
+    # Weaving tracks through movers and rocks, with samples on the reach circle itself (the
+    # cut-off, 3 zone radii), just outside it and non-finite ones: the same count.
+    rng = np.random.default_rng(3)
+    s = _scenario([{'id': 1, 'x': 100.0, 'y': 0.0, 'radius': 10.0},
+                   {'id': 2, 'x': 60.0, 'y': 40.0, 'radius': 4.0, 'vx': 0.4, 'vy': -0.3},
+                   {'id': 3, 'x': 150.0, 'y': -20.0, 'a': 15.0, 'b': 5.0, 'yaw': 0.4}])
+    reach = 3.0 * (10.0 + 2.0 * s.vehicle.length)
+    weaving = 0
+    for trial in range(40):
+        t = np.arange(400) * 0.5
+        x = np.linspace(0.0, 200.0, 400)
+        y = np.cumsum(rng.normal(size=400)) * rng.uniform(0.5, 6.0)
+        edge = rng.choice(400, 30, replace=False)          # on the reach circle of rock 1
+        ang = rng.uniform(0, 2 * math.pi, 30)
+        x[edge] = 100.0 + reach * np.cos(ang) * (1.0 + rng.choice([-1e-15, 0.0, 1e-15], 30))
+        y[edge] = reach * np.sin(ang)
+        if trial % 5 == 0:
+            y[rng.choice(400, 3, replace=False)] = math.nan
+        expected = _side_switches_sample_by_sample(s, t.tolist(), x.tolist(), y.tolist())
+        assert side_switches(s, t.tolist(), x.tolist(), y.tolist()) == expected
+        assert side_switches(s, t, x, y) == expected
+        weaving += expected > 0
+    assert weaving >= 20                                          # the tracks do weave
+
+
 def test_an_obstacle_nearly_on_the_axis_defines_no_side_until_it_is_passed():
     # rock 3 m north of the straight line: the vehicle swerves north and passes with the rock
     # to starboard; the 3 m offset on the approach (rock 'to port') is no side, so no switch

@@ -82,13 +82,64 @@ def _from_shape(centre: np.ndarray, shape: np.ndarray) -> Ellipse:
 
 
 def _khachiyan(q: np.ndarray, u: np.ndarray, d: int, tol: float, max_iter: int) -> np.ndarray:
-    """Khachiyan's iteration with away steps from the weights ``u`` of the lifted points ``q``."""
+    """Khachiyan's iteration with away steps from the weights ``u`` of the lifted points ``q``.
+
+    The updates run on Python floats (an iteration on ~18 points is a few dozen flops, which
+    numpy spends on per-call overhead), with the arithmetic of the numpy formulation operation
+    for operation, so the weights are bit for bit those of that formulation (checked by
+    test_ellipse_fit against ``_khachiyan_numpy``). The two matrix-vector products stay in
+    numpy, on the same arrays: X^-1 q_i and q^T (X^-1 q_i), whose BLAS kernels round with fused
+    multiply-adds (and by memory layout) in a way Python 3.11 floats cannot reproduce.
+    """
+    x_inv = np.linalg.inv((q * u) @ q.T)
+    m = np.einsum('in,ij,jn->n', q, x_inv, q).tolist()       # M_l = q_l^T X^-1 q_l
+    w = u.tolist()
+    q_t = q.T
+    columns = [q[:, i] for i in range(len(w))]
+    bound = (1.0 + tol) * (d + 1)
+    for _ in range(max_iter):
+        m_max = max(m)
+        if m_max <= bound:
+            break
+        j = m.index(m_max)                                   # first maximum, as np.argmax
+        # Away step on the support point with the smallest M, when it is the better step.
+        m_min, k = min([(m_p, p) for p, (m_p, w_p) in enumerate(zip(m, w)) if w_p > 0.0])
+        if (d + 1) - m_min > m_max - (d + 1) and w[k] < 1.0:
+            beta = -min((d + 1 - m_min) / ((d + 1) * (m_min - 1.0)) if m_min > 1.0 else 1.0,
+                        w[k] / (1.0 - w[k]))
+            i = k
+        else:
+            beta = (m_max - d - 1) / ((d + 1) * (m_max - 1.0))
+            i = j
+        # u <- (1 - beta) u + beta e_i (clipped at 0); Sherman-Morrison update of X^-1, all M.
+        keep = 1.0 - beta
+        w = [w_p * keep for w_p in w]
+        w_i = w[i] + beta
+        w[i] = w_i if w_i >= 0.0 else 0.0
+        xq = x_inv @ columns[i]                               # X^-1 q_i (numpy: see above)
+        cross_m = (q_t @ xq).tolist()                        # q_l^T X^-1 q_i
+        x0, x1, x2 = xq.tolist()
+        denom = keep + beta * m[i]
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = x_inv.tolist()
+        x_inv = np.array((
+            ((a00 - beta * (x0 * x0) / denom) / keep, (a01 - beta * (x0 * x1) / denom) / keep,
+             (a02 - beta * (x0 * x2) / denom) / keep),
+            ((a10 - beta * (x1 * x0) / denom) / keep, (a11 - beta * (x1 * x1) / denom) / keep,
+             (a12 - beta * (x1 * x2) / denom) / keep),
+            ((a20 - beta * (x2 * x0) / denom) / keep, (a21 - beta * (x2 * x1) / denom) / keep,
+             (a22 - beta * (x2 * x2) / denom) / keep)))
+        m = [(m_p - beta * c_p * c_p / denom) / keep for m_p, c_p in zip(m, cross_m)]
+    return np.array(w)
+
+
+def _khachiyan_numpy(q: np.ndarray, u: np.ndarray, d: int, tol: float,
+                     max_iter: int) -> np.ndarray:
+    """Run the same iteration on numpy arrays (the reference ``_khachiyan`` equals exactly)."""
     x_inv = np.linalg.inv((q * u) @ q.T)
     m = np.einsum('in,ij,jn->n', q, x_inv, q)
     for _ in range(max_iter):
         j = int(np.argmax(m))
         m_max = m[j]
-        # Away step on the support point with the smallest M, when it is the better step.
         support = np.flatnonzero(u > 0.0)
         k = int(support[np.argmin(m[support])])
         m_min = m[k]
@@ -101,12 +152,11 @@ def _khachiyan(q: np.ndarray, u: np.ndarray, d: int, tol: float, max_iter: int) 
         else:
             beta = (m_max - d - 1) / ((d + 1) * (m_max - 1.0))
             i = j
-        # u <- (1 - beta) u + beta e_i; Sherman-Morrison update of X^-1 and of all M.
         u *= (1.0 - beta)
         u[i] += beta
         u = np.maximum(u, 0.0)
         xq = x_inv @ q[:, i]
-        cross_m = q.T @ xq                                   # q_l^T X^-1 q_i
+        cross_m = q.T @ xq
         denom = (1.0 - beta) + beta * m[i]
         x_inv = (x_inv - beta * np.outer(xq, xq) / denom) / (1.0 - beta)
         m = (m - beta * cross_m * cross_m / denom) / (1.0 - beta)

@@ -53,6 +53,9 @@ MERGE_HYSTERESIS_M = 6.0
 OVERLAP_SAMPLES = 48
 """Boundary samples per zone in the overlap test."""
 
+MERGE_MEMO_SIZE = 512
+"""Merged zones that ``ZoneBuilder._merge`` remembers across builders (~1 kB each)."""
+
 
 def _canonical(a: float, b: float, theta: float) -> Tuple[float, float, float]:
     """Order semi-axes so that a >= b; theta = orientation of a, wrapped to (-pi/2, pi/2]."""
@@ -323,8 +326,14 @@ class ZoneBuilder:
         return tuple(zones)
 
     @staticmethod
-    def _merge(members: Sequence[SafetyZone], n_vertices: int) -> SafetyZone:
-        """§2.6: the smallest ellipse around the circumscribing polygons of the members."""
+    @functools.lru_cache(maxsize=MERGE_MEMO_SIZE)
+    def _merge(members: Tuple[SafetyZone, ...], n_vertices: int) -> SafetyZone:
+        """§2.6: the smallest ellipse around the circumscribing polygons of the members.
+
+        A pure function of its arguments, remembered for the process (``MERGE_MEMO_SIZE``
+        calls): in a campaign the runs of one scenario by different methods, on one worker,
+        see the same groups until their tracks part (about a quarter of all merges).
+        """
         leaves: List[SafetyZone] = []
         for m in members:
             leaves.extend(m.member_zones if m.merged else (m,))

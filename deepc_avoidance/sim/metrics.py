@@ -125,10 +125,20 @@ def side_switches(scenario: Scenario, t_s: Sequence[float], x_m: Sequence[float]
     gx, gy = scenario.goal
     margin = safety_factor * scenario.vehicle.length
     total = 0
+    t_a, x_a, y_a = (np.asarray(v, float) for v in (t_s, x_m, y_m))
     for o in scenario.obstacles:
         reach = SIDE_RANGE_ZONE_RADII * (o.a + margin)
+        # Samples surely out of reach (1e-6 relative beyond it, far above rounding) only clear
+        # the side memory; the exact test below runs on the others, in order.
+        near = np.flatnonzero(~(np.hypot(o.x + o.vx * t_a - x_a, o.y + o.vy * t_a - y_a)
+                                > reach * (1.0 + 1e-6))).tolist()
         last = 0
-        for t, x, y in zip(t_s, x_m, y_m):
+        previous = -1
+        for k in near:
+            if k != previous + 1:
+                last = 0                       # a sample out of reach lies between
+            previous = k
+            t, x, y = t_s[k], x_m[k], y_m[k]
             ox, oy = o.x + o.vx * t, o.y + o.vy * t
             if math.hypot(ox - x, oy - y) > reach:
                 last = 0
