@@ -269,12 +269,42 @@ def test_min_enclosing_ellipse_against_brute_force_search(n, seed):
     assert best >= ell.area * (1 - 1e-3)
 
 
+def _khachiyan_numpy(q: np.ndarray, u: np.ndarray, d: int, tol: float,
+                     max_iter: int) -> np.ndarray:
+    """Run Khachiyan's iteration on numpy arrays (ellipse_fit's code of before: the reference)."""
+    x_inv = np.linalg.inv((q * u) @ q.T)
+    m = np.einsum('in,ij,jn->n', q, x_inv, q)
+    for _ in range(max_iter):
+        j = int(np.argmax(m))
+        m_max = m[j]
+        support = np.flatnonzero(u > 0.0)
+        k = int(support[np.argmin(m[support])])
+        m_min = m[k]
+        if m_max <= (1.0 + tol) * (d + 1):
+            break
+        if (d + 1) - m_min > m_max - (d + 1) and u[k] < 1.0:
+            beta = -min((d + 1 - m_min) / ((d + 1) * (m_min - 1.0)) if m_min > 1.0 else 1.0,
+                        u[k] / (1.0 - u[k]))
+            i = k
+        else:
+            beta = (m_max - d - 1) / ((d + 1) * (m_max - 1.0))
+            i = j
+        u *= (1.0 - beta)
+        u[i] += beta
+        u = np.maximum(u, 0.0)
+        xq = x_inv @ q[:, i]
+        cross_m = q.T @ xq
+        denom = (1.0 - beta) + beta * m[i]
+        x_inv = (x_inv - beta * np.outer(xq, xq) / denom) / (1.0 - beta)
+        m = (m - beta * cross_m * cross_m / denom) / (1.0 - beta)
+    return u
+
+
 def test_khachiyan_on_floats_is_the_numpy_iteration_bit_for_bit():
     # The float iteration must give the weights of the numpy one exactly (the Monte Carlo rows
     # may not change), for the lifted points laid out as min_enclosing_ellipse lays them out
     # (column-major: its BLAS products differ) and row-major, with and without away steps.
-    from deepc_avoidance.geometry.ellipse_fit import (_khachiyan, _khachiyan_numpy,
-                                                      _kumar_yildirim_start)
+    from deepc_avoidance.geometry.ellipse_fit import _khachiyan, _kumar_yildirim_start
     rng = np.random.default_rng(7)
     away = 0
     for case in range(300):

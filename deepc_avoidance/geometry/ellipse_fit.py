@@ -86,8 +86,8 @@ def _khachiyan(q: np.ndarray, u: np.ndarray, d: int, tol: float, max_iter: int) 
 
     The updates run on Python floats (an iteration on ~18 points is a few dozen flops, which
     numpy spends on per-call overhead), with the arithmetic of the numpy formulation operation
-    for operation, so the weights are bit for bit those of that formulation (checked by
-    test_ellipse_fit against ``_khachiyan_numpy``). The two matrix-vector products stay in
+    for operation, so the weights are bit for bit those of that formulation (test_geometry
+    checks it against the numpy code of before). The two matrix-vector products stay in
     numpy, on the same arrays: X^-1 q_i and q^T (X^-1 q_i), whose BLAS kernels round with fused
     multiply-adds (and by memory layout) in a way Python 3.11 floats cannot reproduce.
     """
@@ -130,37 +130,6 @@ def _khachiyan(q: np.ndarray, u: np.ndarray, d: int, tol: float, max_iter: int) 
              (a22 - beta * (x2 * x2) / denom) / keep)))
         m = [(m_p - beta * c_p * c_p / denom) / keep for m_p, c_p in zip(m, cross_m)]
     return np.array(w)
-
-
-def _khachiyan_numpy(q: np.ndarray, u: np.ndarray, d: int, tol: float,
-                     max_iter: int) -> np.ndarray:
-    """Run the same iteration on numpy arrays (the reference ``_khachiyan`` equals exactly)."""
-    x_inv = np.linalg.inv((q * u) @ q.T)
-    m = np.einsum('in,ij,jn->n', q, x_inv, q)
-    for _ in range(max_iter):
-        j = int(np.argmax(m))
-        m_max = m[j]
-        support = np.flatnonzero(u > 0.0)
-        k = int(support[np.argmin(m[support])])
-        m_min = m[k]
-        if m_max <= (1.0 + tol) * (d + 1):
-            break
-        if (d + 1) - m_min > m_max - (d + 1) and u[k] < 1.0:
-            beta = -min((d + 1 - m_min) / ((d + 1) * (m_min - 1.0)) if m_min > 1.0 else 1.0,
-                        u[k] / (1.0 - u[k]))
-            i = k
-        else:
-            beta = (m_max - d - 1) / ((d + 1) * (m_max - 1.0))
-            i = j
-        u *= (1.0 - beta)
-        u[i] += beta
-        u = np.maximum(u, 0.0)
-        xq = x_inv @ q[:, i]
-        cross_m = q.T @ xq
-        denom = (1.0 - beta) + beta * m[i]
-        x_inv = (x_inv - beta * np.outer(xq, xq) / denom) / (1.0 - beta)
-        m = (m - beta * cross_m * cross_m / denom) / (1.0 - beta)
-    return u
 
 
 def _scaled_ellipse(pts: np.ndarray, hull: np.ndarray, u: np.ndarray, d: int) -> Ellipse:
