@@ -5,9 +5,9 @@ import math
 from deepc_avoidance.geometry import equations as eq
 from deepc_avoidance.geometry.zones import radial_distance, ZoneArrays
 from deepc_avoidance.guidance import Guidance
-from deepc_avoidance.guidance.evaluator import FieldEvaluator
+from deepc_avoidance.guidance.evaluator import FieldEvaluator, member_rows, nearest_member
 from deepc_avoidance.sim.vehicle import Vehicle, VehicleParams
-from deepc_avoidance.types import GuidanceParams, METHODS, Obstacle, VehicleState
+from deepc_avoidance.types import GuidanceParams, METHODS, Obstacle, SafetyZone, VehicleState
 from hypothesis import assume, given, settings, strategies as st
 import numpy as np
 import pytest
@@ -242,6 +242,30 @@ def test_merged_escape_at_one_point_equals_the_array_version_bit_for_bit(seed):
     for p, direction, inside in zip(pts, directions, in_member):
         assert ev.merged_escape_point(float(p[0]), float(p[1]), k) == (
             (float(direction[0]), float(direction[1])), bool(inside))
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_nearest_member_is_radial_distance_and_argmin_bit_for_bit(seed):
+    """The bounded float search finds the member and distance the array call finds."""
+    rng = np.random.default_rng(seed)
+    count = int(rng.integers(2, 60))
+    zones = tuple(SafetyZone(f'z{i}', float(x), float(y), float(a), float(a / ratio), float(th))
+                  for i, (x, y, a, ratio, th) in enumerate(zip(
+                      rng.uniform(0.0, 300.0, count), rng.uniform(0.0, 60.0, count),
+                      rng.uniform(5.0, 40.0, count), rng.uniform(1.0, 4.0, count),
+                      rng.uniform(-math.pi, math.pi, count))))
+    za = ZoneArrays.of(zones)
+    rows = member_rows(za)
+    pts = np.concatenate([rng.uniform([-50.0, -50.0], [350.0, 110.0], (3000, 2)),
+                          za.centre,                        # at a centre: rho = 0
+                          za.centre + [[1e-13, 0.0]]])
+    inside = 0
+    for px, py in pts.tolist():
+        d = radial_distance(np.array([[px, py]]), za)[0]
+        j = int(np.argmin(d))
+        assert nearest_member(rows, px, py) == (j, float(d[j]))
+        inside += float(d[j]) < 0.0
+    assert inside > 2 * count                               # inside members, not only outside
 
 
 def _integrate(g, start, goal, step_m=0.25, max_len_m=700.0):

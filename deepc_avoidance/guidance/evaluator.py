@@ -55,6 +55,53 @@ the zones went from 34 to 61 of 200 in the currents suite at 0.5 rad/s (peak 0.2
 rad/s); from 0.5 m: 37, peak 0.264. From 1.0 m, scan Monte Carlo seed 673 collided again."""
 
 
+MemberRow = Tuple[float, float, float, float, float, float, float, float]
+"""A member zone for ``nearest_member``: (cx, cy [m], a, b [m], cos theta, sin theta, min(a, b),
+max(a, b) [m]); cos and sin as numpy computes them over the members' array of theta."""
+
+
+def member_rows(members: ZoneArrays) -> Tuple[MemberRow, ...]:
+    """Return the ``MemberRow`` of each zone of ``members``."""
+    cos, sin = np.cos(members.theta).tolist(), np.sin(members.theta).tolist()
+    return tuple((row[0], row[1], row[2], row[3], c, s, min(row[2], row[3]), max(row[2], row[3]))
+                 for row, c, s in zip(members.rows, cos, sin))
+
+
+def nearest_member(rows: Tuple[MemberRow, ...], px: float, py: float) -> Tuple[int, float]:
+    """
+    Return (j, d_j): the member nearest to (px, py) by radial distance [m], and that distance.
+
+    Bit for bit ``radial_distance`` of the point to every member, then ``argmin`` (the first of
+    equal minima), in float arithmetic with numpy's rounding (eqs. 10-12; norms as
+    sqrt(x^2 + y^2)). Along the ray from a centre the boundary lies between min(a, b) and
+    max(a, b) from it, so |x - c| - max(a, b) <= d <= |x - c| - min(a, b): only the members
+    whose lower bound reaches the least upper bound (plus a rounding slack) are evaluated
+    exactly. Inside a common zone of 50 members this is ~3x faster than the array call.
+    """
+    lower = []
+    least_upper = math.inf
+    for cx, cy, _, _, _, _, r_min, r_max in rows:
+        tx, ty = px - cx, py - cy
+        r = math.sqrt(tx * tx + ty * ty)
+        lower.append(r - r_max)
+        if r - r_min < least_upper:
+            least_upper = r - r_min
+    limit = least_upper + 1e-9 * (1.0 + abs(least_upper))
+    best_j, best_d = 0, math.inf
+    for j, low in enumerate(lower):
+        if low <= limit:
+            cx, cy, a, b, c, s, r_min, _ = rows[j]
+            tx, ty = px - cx, py - cy
+            ux = (c * tx + s * ty) / a                                 # eqs. (10)-(12)
+            uy = (-s * tx + c * ty) / b
+            rho = math.sqrt(ux * ux + uy * uy)
+            d = (math.sqrt(tx * tx + ty * ty) * (1.0 - 1.0 / rho) if rho > 1e-12
+                 else -r_min)
+            if d < best_d:
+                best_j, best_d = j, d
+    return best_j, best_d
+
+
 def ring_width_m(params: GuidanceParams) -> float:
     """Return the ring width [m]: inside the zone for geometric, outside for the others."""
     return params.inner_ring_m if params.method == 'geometric' else params.ring_width_m
@@ -78,6 +125,7 @@ class FieldEvaluator:
         self._group_array = np.array(self._group, object)
         self._ring_m = ring_width_m(params)
         self._members: Dict[str, ZoneArrays] = {}
+        self._member_rows: Dict[str, Tuple[MemberRow, ...]] = {}
 
     # --- many points -----------------------------------------------------------------------
     def field(self, points: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -188,21 +236,26 @@ class FieldEvaluator:
             members = self._members[zone.key] = ZoneArrays.of(zone.member_zones)
         return members
 
+    def member_rows(self, k: int) -> Tuple[MemberRow, ...]:
+        """Return the ``MemberRow``s of the members of merged zone ``k`` (cached per zone)."""
+        zone = self.zones[k]
+        rows = self._member_rows.get(zone.key)
+        if rows is None:
+            rows = self._member_rows[zone.key] = member_rows(self.members(k))
+        return rows
+
     # --- one point -------------------------------------------------------------------------
     def merged_escape_point(self, px: float, py: float, k: int
                             ) -> Tuple[Tuple[float, float], bool]:
         """``merged_escape`` at one point inside merged zone ``k``: (direction, in a member).
 
         In float arithmetic, the same operations in the same order as the paper's equations
-        in numpy (``eq.unit_xy`` is ``eq.unit``; the tests compare the bits); the distances to the
-        members stay one array call.
+        in numpy (``eq.unit_xy`` is ``eq.unit``, ``nearest_member`` is ``radial_distance``
+        and ``argmin``; the tests compare the bits).
         """
         normal = _outward_normal(self.za.rows[k], px, py)
-        members = self.members(k)
-        dm = radial_distance(np.array([[px, py]]), members)[0]
-        j = int(np.argmin(dm))
-        d_j = float(dm[j])
-        mx, my = members.rows[j][0], members.rows[j][1]
+        j, d_j = nearest_member(self.member_rows(k), px, py)
+        mx, my = self.members(k).rows[j][0], self.members(k).rows[j][1]
         away = eq.unit_xy(px - mx, py - my)
         w = min(max(1.0 - d_j / max(self.params.inner_ring_m, 1e-6), 0.0), 1.0)
         direction = eq.unit_xy(w * away[0] + (1.0 - w) * normal[0],
