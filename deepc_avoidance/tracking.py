@@ -96,6 +96,8 @@ class _Track:
     last_seen_s: float                 # receipt time of the last update, caller's clock [s]
     lifetime_s: float                  # 0 = keep until obstacle_memory_s without refresh [s]
     history: Deque[Tuple[float, float, float]] = field(default_factory=deque)  # (t, x, y)
+    fit: Optional[Tuple[Tuple[float, float, float], Tuple[float, ...]]] = None
+    """(fit parameters, ``fit_velocity`` result) of ``history`` as it is; None once it changed."""
 
 
 class ObstacleTracker:
@@ -258,19 +260,36 @@ class ObstacleTracker:
             if math.hypot(x_m - last_x, y_m - last_y) > allowed_m:
                 self.counters['velocity_jump'] += 1
                 history.clear()
+                track.fit = None
         if history and abs(stamp_s - history[-1][0]) <= STAMP_EPS_S:
-            history[-1] = (history[-1][0], x_m, y_m)
+            last_t, last_x, last_y = history[-1]
+            if not (_same_bits(x_m, last_x) and _same_bits(y_m, last_y)):
+                history[-1] = (last_t, x_m, y_m)
+                track.fit = None
         else:
             history.append((stamp_s, x_m, y_m))
+            track.fit = None
         keep_s = max(self.long_velocity_window_s, self.velocity_window_s)
         while len(history) > self.max_history or (
                 len(history) > 2 and history[0][0] < stamp_s - keep_s):
             history.popleft()
-        vx, vy, raw_speed, fit_x, fit_y = self._velocity(history)
+            track.fit = None
+        # A list re-sent with a held track's detection unchanged (same stamp and position, as
+        # sonar_obstacles re-sends its tracks) leaves the history as it was: its fit is reused,
+        # the same numbers as fitting it again.
+        fit_params = (self.velocity_window_s, self.recent_velocity_window_s,
+                      self.min_velocity_span_s)
+        if track.fit is not None and track.fit[0] == fit_params:
+            vx, vy, raw_speed, fit_x, fit_y = track.fit[1]
+        else:
+            fitted = self._velocity(history)
+            track.fit = (fit_params, fitted)
+            vx, vy, raw_speed, fit_x, fit_y = fitted
         if raw_speed > self.max_obstacle_speed_mps:
             self.counters['velocity_jump'] += 1
             history.clear()
             history.append((stamp_s, x_m, y_m))
+            track.fit = None
             vx = vy = 0.0
         else:
             x_m, y_m = fit_x, fit_y
@@ -333,6 +352,11 @@ class ObstacleTracker:
         self._odom_t.clear()
         self._odom.clear()
         self._cache = None
+
+
+def _same_bits(a: float, b: float) -> bool:
+    """Return True if the floats a and b are the same number, the sign of a zero included."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
 
 
 # -- velocity fit (shared with the perception tracks) ----------------------------------------

@@ -379,3 +379,57 @@ def test_delete_is_final_even_within_the_relist_window():
     tracker.apply([DELETEALL, MarkerUpdate('s/1', 'delete', 2.0, 'world')], 2.0)
     tracker.apply([add('s/1', 2.0, 4.0)], 2.0)
     assert tracker.obstacles(2.0)[0].vx_mps == 0.0
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_a_reused_fit_is_the_fit_of_the_history_as_it_is(seed):
+    """Lists re-sent with held detections reuse the fit; it always equals a fresh fit."""
+    rng = random.Random(seed)
+    tracker = ObstacleTracker()
+    pos = {f's/{i}': [rng.uniform(-100, 100), rng.uniform(-100, 100)] for i in range(6)}
+    vel = {key: [rng.uniform(-2, 2), rng.uniform(-2, 2)] if rng.random() < 0.5 else [0.0, 0.0]
+           for key in pos}
+    held = {}
+    reused = 0
+    for step in range(400):
+        now_s = 0.25 * step
+        if step == 200:
+            tracker.min_velocity_span_s = 100.0      # a parameter change drops every reuse
+        updates = []
+        for key, p in pos.items():
+            if key not in held or rng.random() < 0.4:   # a new detection (else re-sent)
+                p[0] += 0.25 * vel[key][0] + rng.gauss(0.0, 0.3)
+                p[1] += 0.25 * vel[key][1] + rng.gauss(0.0, 0.3)
+                if rng.random() < 0.01:
+                    p[0] += 80.0                     # a jump: the history restarts
+                held[key] = (now_s, p[0], p[1])
+            elif rng.random() < 0.1:                 # re-sent with a moved centre, same stamp
+                held[key] = (held[key][0], held[key][1] + 0.5, held[key][2])
+            t_s, x_m, y_m = held[key]
+            updates.append(add(key, t_s, x_m, y_m))
+        before = {key: track.fit for key, track in tracker._tracks.items()}
+        tracker.apply(updates, now_s)
+        for key, track in tracker._tracks.items():
+            if track.fit is None:                    # an absurd fitted speed: restarted
+                assert len(track.history) == 1
+                assert (track.obstacle.vx_mps, track.obstacle.vy_mps) == (0.0, 0.0)
+                continue
+            fresh = tracker._velocity(track.history)
+            assert track.fit[1] == fresh
+            assert (track.obstacle.vx_mps, track.obstacle.vy_mps) == (
+                (fresh[0], fresh[1]) if fresh[2] <= tracker.max_obstacle_speed_mps else (0.0, 0.0))
+            reused += track.fit is before.get(key)
+    assert reused > 500                              # the re-sent lists did reuse fits
+
+
+def test_a_detection_re_sent_with_the_other_zero_is_fitted_again():
+    """-0.0 and 0.0 are equal but not the same bits: the history takes the new one."""
+    tracker = ObstacleTracker()
+    for k in range(8):
+        tracker.apply([add('s/1', 0.5 * k, 10.0 + 0.5 * k, 0.0)], 0.5 * k)
+    track = tracker._tracks['s/1']
+    fit = track.fit
+    tracker.apply([add('s/1', 3.5, 13.5, 0.0)], 3.6)             # the same detection again
+    assert track.fit is fit
+    tracker.apply([add('s/1', 3.5, 13.5, -0.0)], 3.7)
+    assert track.fit is not fit and math.copysign(1.0, track.history[-1][2]) == -1.0
