@@ -1,7 +1,13 @@
 """Monte Carlo seeds that once collided: each began with the zones changing under the vehicle."""
 
+import json
+import os
+import subprocess
+import sys
+
 from deepc_avoidance.scenario_gen import generate_scenario
 from deepc_avoidance.sim.runner import run_offline
+from numpy._core._multiarray_umath import __cpu_features__
 import pytest
 
 # Seeds 46-926 collided before the four measures of docs/METHOD.md ("When the zones change
@@ -176,6 +182,58 @@ STILL_COLLIDING = {
 @pytest.mark.parametrize('seed', [pytest.param(s, marks=pytest.mark.xfail(
     strict=True, reason='KNOWN DEFECT (issue 17): ' + why)) for s, why in STILL_COLLIDING.items()])
 def test_scan_seed_still_colliding_is_a_known_defect(seed):
+    scenario = generate_scenario(seed)
+    row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
+    assert not row['collision'], f"collided, clearance {row['min_clearance']:.2f} m"
+    assert row['min_clearance'] > scenario.vehicle.length / 2.0
+
+
+# Two more collisions of the scan Monte Carlo that depend on the floating-point kernels numpy
+# picks for the CPU (found 24 December on an AMD EPYC with AVX-512, 6 collisions in the 1000
+# seeds instead of 4; the rows of the code before and after that day's commits identical).
+# Where numpy runs its AVX-512 kernels (``AVX512_SKX``) they collide: strict xfails, known
+# defects of issue 17, causes not yet traced. Without those kernels (a CPU without AVX-512, or
+# NPY_DISABLE_CPU_FEATURES="X86_V4 AVX512_ICL") the last-bit differences fly them clear
+# (10.3 m and 13.7 m), and that must stay so: on an AVX-512 CPU that flight is run in a
+# subprocess with those kernels disabled, so both branches are tested there.
+AVX512_KERNELS = bool(__cpu_features__.get('AVX512_SKX'))
+AVX512_ONLY_COLLISIONS = {
+    695: 'with AVX-512 kernels: -9.0 m at t = 160.1 s',
+    953: 'with AVX-512 kernels: 2.3 m < L/2 at t = 108.1 s',
+}
+_FLY = (
+    'import json, sys\n'
+    'from deepc_avoidance.scenario_gen import generate_scenario\n'
+    'from deepc_avoidance.sim.runner import run_offline\n'
+    'seed = int(sys.argv[1])\n'
+    "row = run_offline(generate_scenario(seed), 'geometric', seed=seed, sensor='scan').row\n"
+    "print(json.dumps({k: row[k] for k in ('collision', 'min_clearance')}))\n")
+
+
+def _scan_row_without_avx512(seed):
+    if not AVX512_KERNELS:
+        row = run_offline(generate_scenario(seed), 'geometric', seed=seed, sensor='scan').row
+        return row['collision'], row['min_clearance']
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES='X86_V4 AVX512_ICL')
+    out = subprocess.run([sys.executable, '-c', _FLY, str(seed)], env=env, check=True,
+                         capture_output=True, text=True, timeout=600).stdout
+    row = json.loads(out.strip().splitlines()[-1])
+    return row['collision'], row['min_clearance']
+
+
+@pytest.mark.parametrize('seed', sorted(AVX512_ONLY_COLLISIONS))
+def test_scan_seed_flies_clear_without_avx512_kernels(seed):
+    collision, clearance = _scan_row_without_avx512(seed)
+    assert not collision, f'collided, clearance {clearance:.2f} m'
+    assert clearance > generate_scenario(seed).vehicle.length
+
+
+@pytest.mark.parametrize('seed', [pytest.param(s, marks=pytest.mark.xfail(
+    strict=True, reason='KNOWN DEFECT (issue 17): ' + why))
+    for s, why in sorted(AVX512_ONLY_COLLISIONS.items())])
+def test_scan_seed_with_avx512_kernels_is_a_known_defect(seed):
+    if not AVX512_KERNELS:
+        pytest.skip('numpy runs no AVX-512 kernels on this CPU')
     scenario = generate_scenario(seed)
     row = run_offline(scenario, 'geometric', seed=seed, sensor='scan').row
     assert not row['collision'], f"collided, clearance {row['min_clearance']:.2f} m"
