@@ -254,8 +254,9 @@ class FieldEvaluator:
         and ``argmin``; the tests compare the bits).
         """
         normal = _outward_normal(self.za.rows[k], px, py)
-        j, d_j = nearest_member(self.member_rows(k), px, py)
-        mx, my = self.members(k).rows[j][0], self.members(k).rows[j][1]
+        rows = self.member_rows(k)
+        j, d_j = nearest_member(rows, px, py)
+        mx, my = rows[j][0], rows[j][1]
         away = eq.unit_xy(px - mx, py - my)
         w = min(max(1.0 - d_j / max(self.params.inner_ring_m, 1e-6), 0.0), 1.0)
         direction = eq.unit_xy(w * away[0] + (1.0 - w) * normal[0],
