@@ -40,6 +40,8 @@ DUPLICATE_IDS = 'duplicate ids'
 VELOCITY_JUMPS = 'velocity jumps'
 TIME_JUMPS = 'time jumps'
 STEPS = 'steps'
+DECODED_BY_RCLPY = 'inputs decoded by rclpy'
+"""Odometry and obstacle messages that ``wire`` could not read (handed to rclpy's decoder)."""
 LAST_ERROR = 'last error'
 REJECTED_PREFIX = 'rejected: '
 """``rejected: <reason>``: one key per rejection reason."""

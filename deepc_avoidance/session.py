@@ -461,6 +461,7 @@ class GuidanceSession:
             D.VELOCITY_JUMPS: str(self.tracker.counters['velocity_jump']),
             D.TIME_JUMPS: str(self.counters['time_jump']),
             D.STEPS: str(self.counters['steps']),
+            D.DECODED_BY_RCLPY: str(self.counters['decoded_by_rclpy']),
         }
         for reason in sorted(self.rejected):
             values[f'{D.REJECTED_PREFIX}{reason}'] = str(self.rejected[reason])

@@ -185,13 +185,15 @@ def test_odom_conversion_is_finite_or_rejected(x, y, qz, qw, u, v, z):
         sample = odom_from_msg(msg)
     except Rejected as exc:
         assert exc.reason in ('nan', 'bad_quaternion', 'absurd_position', 'absurd_speed')
-        # ... and only with a reason: a good message is never rejected
-        finite = all(math.isfinite(f) for f in (x, y, qz, qw, u, v))
+        # ... and only with a reason: a good message is never rejected. Each reason is
+        # justified by its own fields, whatever the others hold (the checks run in order, so a
+        # message with two faults is rejected for the first one found).
         justified = {
-            'nan': not finite,
-            'bad_quaternion': finite and math.hypot(qz, qw) <= 1e-6,
-            'absurd_position': finite and max(abs(x), abs(y)) > MAX_COORDINATE_M,
-            'absurd_speed': finite and math.hypot(u, v) > MAX_SPEED_MPS,
+            'nan': not all(math.isfinite(f) for f in (x, y, qz, qw, u, v, z)),
+            'bad_quaternion': math.hypot(qz, qw) <= 1e-6,
+            'absurd_position': any(math.isfinite(f) and abs(f) > MAX_COORDINATE_M
+                                   for f in (x, y)),
+            'absurd_speed': not math.hypot(u, v) <= MAX_SPEED_MPS,
         }
         assert justified[exc.reason], (exc.reason, x, y, qz, qw, u, v)
         return

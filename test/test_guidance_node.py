@@ -11,6 +11,7 @@ import math
 import os
 from pathlib import Path
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -488,6 +489,11 @@ class TestGuidanceNode:
             ('obstacles', marker_array(*[marker(t(), 'many', i, 1000.0 + 30.0 * i, -2000.0, 5.0)
                                          for i in range(MAX_MARKERS + 100)]),
              'too_many_markers'),
+            # Bytes that are no CDR of the type (a publisher of another type, a corrupt
+            # sample): neither the node's CDR views nor rclpy's decoder read them.
+            ('obstacles', b'\x00\x01\x00\x00' + struct.pack('<I', 2**32 - 1), 'malformed'),
+            ('obstacles', b'\x00\x01\x00\x00' + struct.pack('<I', 3) + bytes(40), 'malformed'),
+            ('odom', b'\x00\x01\x00\x00garbage', 'malformed'),
             ('current', current_msg(t(), math.nan, 0.0), 'nan'),
             ('current', current_msg(t(), 0.0, 0.0, 'utm'), 'unknown_frame'),
             ('goal', goal_msg(t(), math.inf, 0.0), 'nan'),
@@ -509,6 +515,8 @@ class TestGuidanceNode:
             if reason is not None:
                 assert int(values.get(f'rejected: {reason}', '0')) >= 1, (reason, values)
         assert values['rejected: too_many_markers'] == '100'
+        assert int(values['rejected: malformed']) >= 3
+        assert int(values['inputs decoded by rclpy']) >= 3      # the three byte strings
         assert int(values['duplicate ids']) >= 1
         # The first MAX_MARKERS of the big message plus the rock and the tilted one are tracked.
         assert values['obstacles tracked'] == str(MAX_MARKERS + 2)

@@ -31,7 +31,7 @@ from __future__ import annotations
 import gc
 import sys
 import time
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
@@ -43,16 +43,18 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 from . import messages, node_params
 from .executors import make_executor
-from .. import diagnostics as D
+from .. import diagnostics as D, wire
 from ..params import choice_problems, GUIDANCE_NODE, session_params
 from ..session import GuidanceSession
 from ..text import one_line
 from ..types import GuidanceParams, METHODS
+from ..wire import WireError
 
 PARAMETERS = GUIDANCE_NODE
 """The node's parameters (``deepc_avoidance.params.GUIDANCE_NODE``)."""
@@ -192,9 +194,9 @@ class GuidanceNode(LifecycleNode):
             self._reset_outputs()
             self._input_subscriptions = [
                 self.create_subscription(Odometry, 'odom', self._on_odom,
-                                         qos_profile_sensor_data),
+                                         qos_profile_sensor_data, raw=True),
                 self.create_subscription(MarkerArray, 'obstacles', self._on_obstacles,
-                                         qos_profile_sensor_data),
+                                         qos_profile_sensor_data, raw=True),
                 self.create_subscription(TwistStamped, 'current', self._on_current,
                                          qos_profile_sensor_data),
             ] + [self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, qos)
@@ -349,16 +351,33 @@ class GuidanceNode(LifecycleNode):
         if 'goal_pose' in pending:
             self._on_goal(pending['goal_pose'])
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _decoded(self, raw: bytes, read: Callable[[bytes], Any], msg_type: Any) -> Any:
+        """
+        Return the message of ``raw`` bytes: ``wire``'s view, else rclpy's decoding.
+
+        Bytes that neither can decode give None, which the session rejects as malformed.
+        """
+        try:
+            return read(raw)
+        except WireError:
+            self.session.counters['decoded_by_rclpy'] += 1
+        try:
+            return deserialize_message(raw, msg_type)
+        except Exception:  # noqa: B902 - undecodable bytes are counted as malformed input
+            return None
+
+    def _on_odom(self, raw: bytes) -> None:
         now_s = self._input_now('odom')
         if now_s is not None:
-            self.session.on_odom(msg, now_s)
+            self.session.on_odom(self._decoded(raw, wire.odometry_view, Odometry), now_s)
             self._after_input('odom')
 
-    def _on_obstacles(self, msg: MarkerArray) -> None:
+    def _on_obstacles(self, raw: bytes) -> None:
         now_s = self._input_now('obstacles')
         if now_s is not None:
-            self.session.on_obstacles(msg, now_s)
+            limit = self.session.params.max_markers
+            self.session.on_obstacles(self._decoded(
+                raw, lambda b: wire.marker_array_view(b, limit), MarkerArray), now_s)
             self._after_input('obstacles')
 
     def _on_current(self, msg: TwistStamped) -> None:
