@@ -128,7 +128,7 @@ def _node_load(args, timeout_s=120.0):
 def test_help_and_bad_arguments():
     done = _node_load(['--help'])
     assert done.returncode == 0 and '--window' in done.stdout and '--json' in done.stdout
-    assert '--executor' in done.stdout
+    assert '--executor' in done.stdout and '--bare-raw' in done.stdout
     for bad in (['--window', '0'], ['--layout', 'scattered'], ['--repeat', 'x'],
                 ['--executor', 'multi_threaded']):
         done = _node_load(bad)
@@ -144,16 +144,18 @@ def test_directory_as_json_is_refused(tmp_path):
     assert done.stderr.strip().splitlines() == [f'node_load: --json {tmp_path} is a directory']
 
 
-def test_brief_run_reports_finite_figures_of_both_nodes(tmp_path):
+@pytest.mark.parametrize('executor, bare_raw', [('single_threaded', False), ('events', True)])
+def test_brief_run_reports_finite_figures_of_both_nodes(tmp_path, executor, bare_raw):
     pytest.importorskip('rclpy')
     out = tmp_path / 'load.json'
     done = _node_load(['--layout', 'touching', '--window', '3', '--warmup', '1', '--json',
-                       str(out), '--executor', 'single_threaded'])
+                       str(out), '--executor', executor] + ['--bare-raw'] * bare_raw)
     assert done.returncode == 0, done.stderr
     table = done.stdout.strip().splitlines()
     assert table[0].startswith('layout') and table[1].startswith('touching')
     result = json.loads(out.read_text())
-    assert result['executor'] == 'single_threaded'     # both nodes spun in it
+    assert result['executor'] == executor               # both nodes spun in it
+    assert result['bare_raw'] is bare_raw
     (row,) = result['runs']
     assert row['window_s'] >= 3.0
     for name in ('guidance', 'bare', 'load'):

@@ -7,9 +7,11 @@ MarkerArray at 2 Hz, goal and current at 1 Hz, into two namespaces), ``guidance_
 default parameters) in one and the bare node (``deepc_avoidance.ros.load_nodes bare``: the same
 subscriptions and publications, no computation) in the other, so that both nodes run under the
 same load at the same time, both in the executor ``--executor`` (default ``events``, like for
-like). Once both publish setpoints it waits ``--warmup`` seconds, then reads
-``/proc/<pid>`` of each process once a second over ``--window`` seconds: CPU share (% of one
-core), RSS at the start and the end of the window; the setpoints received from each node give
+like). guidance_node takes odometry and obstacles as serialized bytes and reads what it needs
+(``deepc_avoidance/wire.py``); the bare node decodes them with rclpy, as a plain rclpy node
+does, unless ``--bare-raw`` (then it decodes nothing). Once both publish setpoints it waits
+``--warmup`` seconds, then reads ``/proc/<pid>`` of each process once a second over
+``--window`` seconds: CPU share (% of one core), RSS at the start and the end of the window; the setpoints received from each node give
 their rate. Prints a table, writes the JSON (``--json``: every run and a summary per layout).
 
 Domain: ``ROS_DOMAIN_ID`` when set, otherwise 50 + (pid mod 50); discovery limited to localhost
@@ -65,6 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--executor', choices=EXECUTORS, default='events',
                    help="the executor of both nodes: guidance_node's executor parameter and "
                         "the bare node's (default: events, guidance_node's default)")
+    p.add_argument('--bare-raw', action='store_true',
+                   help='the bare node takes odom and obstacles as serialized bytes and decodes '
+                        'nothing (guidance_node takes them as bytes too and reads the fields it '
+                        'needs; default: the bare node decodes them with rclpy, as a plain '
+                        'rclpy node does)')
     p.add_argument('--json', metavar='FILE.json', help='write every run and the summary here')
     return p
 
@@ -105,7 +112,7 @@ class _Processes:
     """The three processes of one measurement (stopped again in any case)."""
 
     def __init__(self, layout: str, env: Dict[str, str], workdir: str,
-                 executor: str = 'events') -> None:
+                 executor: str = 'events', bare_raw: bool = False) -> None:
         py = sys.executable
         self.logs = {name: os.path.join(workdir, f'{name}.log')
                      for name in ('load', 'guidance', 'bare')}
@@ -114,8 +121,8 @@ class _Processes:
                      layout, '--namespaces', GUIDANCE_NS, BARE_NS],
             'guidance': [py, '-m', 'deepc_avoidance.ros.guidance_node', '--ros-args',
                          '-r', f'__ns:={GUIDANCE_NS}', '-p', f'executor:={executor}'],
-            'bare': [py, '-m', 'deepc_avoidance.ros.load_nodes', 'bare', '--executor', executor,
-                     '--ros-args', '-r', f'__ns:={BARE_NS}'],
+            'bare': [py, '-m', 'deepc_avoidance.ros.load_nodes', 'bare', '--executor', executor]
+            + (['--raw'] if bare_raw else []) + ['--ros-args', '-r', f'__ns:={BARE_NS}'],
         }
         self.env = env
         self.procs: Dict[str, subprocess.Popen] = {}
@@ -150,7 +157,7 @@ def measure(layout: str, run: int, args: argparse.Namespace, monitor: _Monitor,
             env: Dict[str, str]) -> Dict[str, Any]:
     """Run one measurement of ``layout``; return its row."""
     with tempfile.TemporaryDirectory(prefix='node_load-') as workdir:
-        procs = _Processes(layout, env, workdir, args.executor)
+        procs = _Processes(layout, env, workdir, args.executor, args.bare_raw)
         try:
             procs.start()
             monitor.counts = dict.fromkeys(monitor.counts, 0)
@@ -215,6 +222,7 @@ def run(args: argparse.Namespace) -> int:
                  'current_hz': L.CURRENT_HZ, 'spacing_m': L.SPACING_M,
                  'guidance_rate_hz': 10.0},
         'window_s': args.window, 'warmup_s': args.warmup, 'executor': args.executor,
+        'bare_raw': args.bare_raw,
         'runs': runs, 'summary': L.summary(runs),
     }
     if args.json:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import struct
 import sys
 import time
 from typing import Any, List, Optional
@@ -127,12 +128,20 @@ class LoadPublisher(Node):
 class _BareIO:
     """guidance_node's I/O without its computation (the rclpy floor), on any node class."""
 
-    def _setup(self) -> None:
-        """Create guidance_node's subscriptions, publishers and timers."""
+    def _setup(self, raw: bool = False) -> None:
+        """
+        Create guidance_node's subscriptions, publishers and timers.
+
+        ``raw``: odometry and obstacles are taken as serialized bytes, as guidance_node takes
+        them, and nothing of them is decoded but the odometry stamp (the floor of a node that
+        decodes nothing).
+        """
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self._odom_stamp = Time()
-        self.create_subscription(Odometry, 'odom', self._on_odom, qos_profile_sensor_data)
-        self.create_subscription(MarkerArray, 'obstacles', self._on_any, qos_profile_sensor_data)
+        self.create_subscription(Odometry, 'odom', self._on_odom_raw if raw else self._on_odom,
+                                 qos_profile_sensor_data, raw=raw)
+        self.create_subscription(MarkerArray, 'obstacles', self._on_any, qos_profile_sensor_data,
+                                 raw=raw)
         self.create_subscription(TwistStamped, 'current', self._on_any, qos_profile_sensor_data)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_any, reliable)
         self.pub_course = self.create_publisher(Float64, 'guidance/course', reliable)
@@ -165,6 +174,11 @@ class _BareIO:
     def _on_odom(self, msg: Odometry) -> None:
         self._odom_stamp = msg.header.stamp
 
+    def _on_odom_raw(self, raw: bytes) -> None:
+        if len(raw) >= 12:                  # the encapsulation header, then the stamp
+            sec, nanosec = struct.unpack_from('<iI', raw, 4)
+            self._odom_stamp = Time(sec=sec, nanosec=nanosec)
+
     def _on_any(self, msg: Any) -> None:
         pass
 
@@ -189,19 +203,19 @@ class _BareIO:
 class BareNode(_BareIO, Node):
     """The bare node: a plain rclpy Node."""
 
-    def __init__(self) -> None:
+    def __init__(self, raw: bool = False) -> None:
         """Create the node and guidance_node's I/O."""
         Node.__init__(self, 'bare_node')
-        self._setup()
+        self._setup(raw)
 
 
 class BareLifecycleNode(_BareIO, LifecycleNode):
     """The bare node as an (unconfigured) rclpy LifecycleNode: the lifecycle services too."""
 
-    def __init__(self) -> None:
+    def __init__(self, raw: bool = False) -> None:
         """Create the node, its lifecycle services and guidance_node's I/O."""
         LifecycleNode.__init__(self, 'bare_node')
-        self._setup()
+        self._setup(raw)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -215,6 +229,9 @@ def build_parser() -> argparse.ArgumentParser:
     bare = sub.add_parser('bare', help='the bare rclpy node (guidance_node I/O, no computation)')
     bare.add_argument('--lifecycle', action='store_true',
                       help='an rclpy LifecycleNode (with its services) instead of a plain Node')
+    bare.add_argument('--raw', action='store_true',
+                      help='take odom and obstacles as serialized bytes and decode nothing '
+                           '(guidance_node takes them as bytes and reads them with wire.py)')
     bare.add_argument('--executor', choices=EXECUTORS, default='single_threaded',
                       help="the executor it spins in, as guidance_node's executor parameter "
                            '(default: single_threaded)')
@@ -233,7 +250,7 @@ def main(argv: Optional[List[str]] = None) -> int:
             node = LoadPublisher(args.layout, args.namespaces)
             executor = SingleThreadedExecutor()
         else:
-            node = BareLifecycleNode() if args.lifecycle else BareNode()
+            node = (BareLifecycleNode if args.lifecycle else BareNode)(args.raw)
             executor = make_executor(args.executor)
         executor.add_node(node)
         # spin_once in a loop, as guidance_node spins (rclpy's EventsExecutor.spin() in Jazzy
