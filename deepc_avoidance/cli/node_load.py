@@ -11,8 +11,8 @@ like). guidance_node takes odometry and obstacles as serialized bytes and reads 
 (``deepc_avoidance/wire.py``); the bare node decodes them with rclpy, as a plain rclpy node
 does, unless ``--bare-raw`` (then it decodes nothing). Once both publish setpoints it waits
 ``--warmup`` seconds, then reads ``/proc/<pid>`` of each process once a second over
-``--window`` seconds: CPU share (% of one core), RSS at the start and the end of the window; the setpoints received from each node give
-their rate. Prints a table, writes the JSON (``--json``: every run and a summary per layout).
+``--window`` seconds: CPU share (% of one core), RSS at the start and the end of the window;
+the setpoints received from each node give their rate. Prints a table, writes the JSON (``--json``: every run and a summary per layout).
 
 Domain: ``ROS_DOMAIN_ID`` when set, otherwise 50 + (pid mod 50); discovery limited to localhost
 unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` is set. Exit status 0 after a measurement, 2 for bad
