@@ -1,8 +1,8 @@
 """
 node_load: guidance_node's CPU share and RSS beside a bare rclpy node of the same I/O.
 
-Per layout (``apart``: obstacles 100 m apart; ``touching``: zones that merge) and repeat, starts
-three processes over real DDS: the load publisher (odometry 20 Hz, 50 obstacles as a
+Per layout (``apart``: obstacles 100 m apart; ``touching``: zones that merge) and repeat,
+starts three processes over real DDS: the load publisher (odometry 20 Hz, 50 obstacles as a
 MarkerArray at 2 Hz, goal and current at 1 Hz, into two namespaces), ``guidance_node`` (10 Hz,
 default parameters) in one and the bare node (``deepc_avoidance.ros.load_nodes bare``: the same
 subscriptions and publications, no computation) in the other, so that both nodes run under the
@@ -12,7 +12,8 @@ like). guidance_node takes odometry and obstacles as serialized bytes and reads 
 does, unless ``--bare-raw`` (then it decodes nothing). Once both publish setpoints it waits
 ``--warmup`` seconds, then reads ``/proc/<pid>`` of each process once a second over
 ``--window`` seconds: CPU share (% of one core), RSS at the start and the end of the window;
-the setpoints received from each node give their rate. Prints a table, writes the JSON (``--json``: every run and a summary per layout).
+the setpoints received from each node give their rate. Prints a table, writes the JSON
+(``--json``: every run and a summary per layout).
 
 Domain: ``ROS_DOMAIN_ID`` when set, otherwise 50 + (pid mod 50); discovery limited to localhost
 unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` is set. Exit status 0 after a measurement, 2 for bad
