@@ -37,6 +37,7 @@ size, counted from the start of the payload after the 4-byte encapsulation heade
 
 from __future__ import annotations
 
+from collections import namedtuple
 import struct
 from typing import Any, List, Tuple
 
@@ -69,91 +70,35 @@ class _Formats:
 _LE = _Formats('<')
 
 
-class Stamp:
-    """builtin_interfaces/Time or Duration: ``sec``, ``nanosec``."""
+Stamp = namedtuple('Stamp', 'sec nanosec')
+"""builtin_interfaces/Time or Duration."""
 
-    __slots__ = ('sec', 'nanosec')
+Header = namedtuple('Header', 'stamp frame_id')
+"""std_msgs/Header."""
 
-    def __init__(self, sec: int, nanosec: int) -> None:
-        """Keep the two fields."""
-        self.sec = sec
-        self.nanosec = nanosec
+Vector3 = namedtuple('Vector3', 'x y z')
+"""geometry_msgs/Point or Vector3."""
 
+Quaternion = namedtuple('Quaternion', 'x y z w')
+"""geometry_msgs/Quaternion."""
 
-class Header:
-    """std_msgs/Header: ``stamp``, ``frame_id``."""
+Pose = namedtuple('Pose', 'position orientation')
+"""geometry_msgs/Pose."""
 
-    __slots__ = ('stamp', 'frame_id')
+Twist = namedtuple('Twist', 'linear angular')
+"""geometry_msgs/Twist."""
 
-    def __init__(self, stamp: Stamp, frame_id: str) -> None:
-        """Keep the two fields."""
-        self.stamp = stamp
-        self.frame_id = frame_id
+MarkerView = namedtuple('MarkerView', 'header ns id type action pose scale lifetime')
+"""The fields of a visualization_msgs/Marker that ``adapters.marker_update_from_msg`` reads."""
 
+PoseWithCovariance = namedtuple('PoseWithCovariance', 'pose')
+"""geometry_msgs/PoseWithCovariance without its covariance."""
 
-class Vector3:
-    """geometry_msgs/Point or Vector3: ``x``, ``y``, ``z``."""
+TwistWithCovariance = namedtuple('TwistWithCovariance', 'twist')
+"""geometry_msgs/TwistWithCovariance without its covariance."""
 
-    __slots__ = ('x', 'y', 'z')
-
-    def __init__(self, x: float, y: float, z: float) -> None:
-        """Keep the three fields."""
-        self.x = x
-        self.y = y
-        self.z = z
-
-
-class Quaternion:
-    """geometry_msgs/Quaternion: ``x``, ``y``, ``z``, ``w``."""
-
-    __slots__ = ('x', 'y', 'z', 'w')
-
-    def __init__(self, x: float, y: float, z: float, w: float) -> None:
-        """Keep the four fields."""
-        self.x = x
-        self.y = y
-        self.z = z
-        self.w = w
-
-
-class Pose:
-    """geometry_msgs/Pose: ``position``, ``orientation``."""
-
-    __slots__ = ('position', 'orientation')
-
-    def __init__(self, position: Vector3, orientation: Quaternion) -> None:
-        """Keep the two fields."""
-        self.position = position
-        self.orientation = orientation
-
-
-class Twist:
-    """geometry_msgs/Twist: ``linear``, ``angular``."""
-
-    __slots__ = ('linear', 'angular')
-
-    def __init__(self, linear: Vector3, angular: Vector3) -> None:
-        """Keep the two fields."""
-        self.linear = linear
-        self.angular = angular
-
-
-class MarkerView:
-    """The fields of a visualization_msgs/Marker that ``adapters.marker_update_from_msg`` reads."""
-
-    __slots__ = ('header', 'ns', 'id', 'type', 'action', 'pose', 'scale', 'lifetime')
-
-    def __init__(self, header: Header, ns: str, marker_id: int, marker_type: int, action: int,
-                 pose: Pose, scale: Vector3, lifetime: Stamp) -> None:
-        """Keep the fields."""
-        self.header = header
-        self.ns = ns
-        self.id = marker_id
-        self.type = marker_type
-        self.action = action
-        self.pose = pose
-        self.scale = scale
-        self.lifetime = lifetime
+OdometryView = namedtuple('OdometryView', 'header child_frame_id pose twist')
+"""The fields of a nav_msgs/Odometry that ``adapters.odom_from_msg`` reads."""
 
 
 class MarkerList:
@@ -188,30 +133,6 @@ class MarkerArrayView:
     def __init__(self, markers: MarkerList) -> None:
         """Keep the markers."""
         self.markers = markers
-
-
-class _With:
-    """A message with a ``pose``/``twist`` member (PoseWithCovariance, TwistWithCovariance)."""
-
-    __slots__ = ('pose', 'twist')
-
-    def __init__(self, pose: Any = None, twist: Any = None) -> None:
-        """Keep the member."""
-        self.pose = pose
-        self.twist = twist
-
-
-class OdometryView:
-    """The fields of a nav_msgs/Odometry that ``adapters.odom_from_msg`` reads."""
-
-    __slots__ = ('header', 'child_frame_id', 'pose', 'twist')
-
-    def __init__(self, header: Header, child_frame_id: str, pose: Pose, twist: Twist) -> None:
-        """Keep the fields (``pose.pose`` and ``twist.twist`` as in the message)."""
-        self.header = header
-        self.child_frame_id = child_frame_id
-        self.pose = _With(pose=pose)
-        self.twist = _With(twist=twist)
 
 
 def _payload(raw: bytes) -> Tuple[memoryview, _Formats]:
@@ -328,6 +249,7 @@ def odometry_view(raw: bytes) -> OdometryView:
             raise WireError('message past the end')
     except struct.error:
         raise WireError('message past the end') from None
-    return OdometryView(Header(stamp, frame_id), child,
-                        Pose(Vector3(px, py, pz), Quaternion(qx, qy, qz, qw)),
-                        Twist(Vector3(lx, ly, lz), Vector3(ax, ay, az)))
+    return OdometryView(
+        Header(stamp, frame_id), child,
+        PoseWithCovariance(Pose(Vector3(px, py, pz), Quaternion(qx, qy, qz, qw))),
+        TwistWithCovariance(Twist(Vector3(lx, ly, lz), Vector3(ax, ay, az))))
