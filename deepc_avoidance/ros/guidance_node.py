@@ -5,7 +5,9 @@ A thin lifecycle shell around ``GuidanceSession``: subscriptions feed messages i
 a timer at ``rate_hz`` runs ``session.tick`` on the node clock (sim time with ``use_sim_time``)
 and publishes the setpoints, the markers and the diagnostics. Topics, QoS and parameters are
 those of INTERFACE.md; names are relative (namespaces and remapping work) except
-``/diagnostics``.
+``/diagnostics``. ``odom`` and ``obstacles`` are taken as serialized bytes and read by
+``deepc_avoidance.wire`` (rclpy's decoder only for bytes it cannot read): under the issue-11 load
+rclpy's decoding of every marker field was the largest single cost of the node.
 
 Lifecycle (rclpy ``LifecycleNode``, ``ros2 lifecycle set|get``):
 
@@ -54,7 +56,6 @@ from ..params import choice_problems, GUIDANCE_NODE, session_params
 from ..session import GuidanceSession
 from ..text import one_line
 from ..types import GuidanceParams, METHODS
-from ..wire import WireError
 
 PARAMETERS = GUIDANCE_NODE
 """The node's parameters (``deepc_avoidance.params.GUIDANCE_NODE``)."""
@@ -359,7 +360,7 @@ class GuidanceNode(LifecycleNode):
         """
         try:
             return read(raw)
-        except WireError:
+        except wire.WireError:
             self.session.counters['decoded_by_rclpy'] += 1
         try:
             return deserialize_message(raw, msg_type)
